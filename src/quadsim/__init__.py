@@ -1,0 +1,46 @@
+"""quadsim: multirotor flight dynamics and fault-tolerant control research.
+
+The public API is flat: ``quadsim.NonlinearQuadrotor``, ``quadsim.QuadrotorParameters``, ...
+See the documentation in ``docs/`` for frames, units and conventions.
+"""
+
+from quadsim.dynamics.euler6dof import (
+    GIMBAL_LOCK_COS_THRESHOLD,
+    quadrotor_ode_6dof,
+    rotation_body_to_earth,
+)
+from quadsim.errors import GimbalLockError, NonFiniteStateError, SimulationError
+from quadsim.integrators import Integrator, euler_step, rk4_step
+from quadsim.model import ModelBase, NonlinearQuadrotor
+from quadsim.params import QuadrotorParameters, default_parameters
+from quadsim.state import (
+    CONTROL_INDEX,
+    CONTROL_NAMES,
+    STATE_INDEX,
+    STATE_NAMES,
+    set_initial_state,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CONTROL_INDEX",
+    "CONTROL_NAMES",
+    "GIMBAL_LOCK_COS_THRESHOLD",
+    "STATE_INDEX",
+    "STATE_NAMES",
+    "GimbalLockError",
+    "Integrator",
+    "ModelBase",
+    "NonFiniteStateError",
+    "NonlinearQuadrotor",
+    "QuadrotorParameters",
+    "SimulationError",
+    "__version__",
+    "default_parameters",
+    "euler_step",
+    "quadrotor_ode_6dof",
+    "rk4_step",
+    "rotation_body_to_earth",
+    "set_initial_state",
+]

@@ -1,0 +1,122 @@
+"""Validation helpers for the public boundary.
+
+Every check raises an exception whose message names the argument, what was expected and what
+came, so that a caller can act on it. None of them mutates anything.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from numbers import Real
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "as_finite_array",
+    "as_finite_vector",
+    "check_choice",
+    "check_finite_real",
+    "check_nonnegative",
+    "check_positive",
+]
+
+
+def _describe(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def check_finite_real(value: Any, name: str) -> float:
+    """Return ``value`` as a float, or raise if it is not a finite real number.
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not a real number (``bool`` is refused too).
+    ValueError
+        If ``value`` is NaN or infinite.
+    """
+    if isinstance(value, bool) or not isinstance(value, Real | np.floating | np.integer):
+        raise TypeError(
+            f"{name} must be a real number, got {type(value).__name__} {_describe(value)}"
+        )
+    out = float(value)
+    if not math.isfinite(out):
+        raise ValueError(f"{name} must be finite, got {out!r}")
+    return out
+
+
+def check_positive(value: Any, name: str) -> float:
+    """Return ``value`` as a float, or raise unless it is finite and strictly positive."""
+    out = check_finite_real(value, name)
+    if out <= 0.0:
+        raise ValueError(f"{name} must be > 0, got {out!r}")
+    return out
+
+
+def check_nonnegative(value: Any, name: str) -> float:
+    """Return ``value`` as a float, or raise unless it is finite and >= 0."""
+    out = check_finite_real(value, name)
+    if out < 0.0:
+        raise ValueError(f"{name} must be >= 0, got {out!r}")
+    return out
+
+
+def as_finite_array(value: Any, name: str, trailing: int) -> np.ndarray:
+    """Return ``value`` as a float64 array of shape ``(..., trailing)`` with finite entries.
+
+    Raises
+    ------
+    ValueError
+        If the last axis is not of length ``trailing`` or an entry is NaN or infinite.
+    TypeError
+        If ``value`` cannot be read as a real array.
+    """
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(
+            f"{name} must be a real array of shape (..., {trailing}), got {_describe(value)}"
+        ) from exc
+    if arr.ndim == 0 or arr.shape[-1] != trailing:
+        raise ValueError(f"{name} must have shape (..., {trailing}), got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} must be finite, got non-finite entries in {_describe(arr)}")
+    return arr
+
+
+def as_finite_vector(value: Any, name: str, size: int) -> np.ndarray:
+    """Return a fresh flat float64 copy of ``value`` with exactly ``size`` finite entries.
+
+    Any array-like with ``size`` elements is accepted (a (12,), (1, 12) or (12, 1) array all
+    read as the same 12-vector).
+
+    Raises
+    ------
+    ValueError
+        If the element count is not ``size`` or an entry is NaN or infinite.
+    TypeError
+        If ``value`` cannot be read as real numbers.
+    """
+    try:
+        arr = np.array(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be {size} real numbers, got {_describe(value)}") from exc
+    if arr.size != size:
+        raise ValueError(
+            f"{name} must have {size} elements, got {arr.size} (value {_describe(value)})"
+        )
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} must be finite, got {_describe(arr)}")
+    return arr
+
+
+def check_choice(value: Any, name: str, choices: Iterable[str]) -> str:
+    """Return ``value`` if it is one of ``choices``, else raise ValueError listing them."""
+    options = tuple(choices)
+    if not isinstance(value, str) or value not in options:
+        listed = ", ".join(repr(c) for c in options)
+        raise ValueError(f"{name} must be one of {listed}; got {_describe(value)}")
+    return value

@@ -1,0 +1,17 @@
+"""Equations of motion, as pure functions over arrays."""
+
+from quadsim.dynamics.euler6dof import (
+    GIMBAL_LOCK_COS_THRESHOLD,
+    body_to_earth_entries,
+    euler6dof_rhs,
+    quadrotor_ode_6dof,
+    rotation_body_to_earth,
+)
+
+__all__ = [
+    "GIMBAL_LOCK_COS_THRESHOLD",
+    "body_to_earth_entries",
+    "euler6dof_rhs",
+    "quadrotor_ode_6dof",
+    "rotation_body_to_earth",
+]

@@ -1,0 +1,296 @@
+"""``NonlinearQuadrotor``: the spec's single-vehicle 6-DoF model with history.
+
+The class is a thin stateful shell: it validates input, owns the history buffers and calls the
+compiled step kernel (:mod:`quadsim._kernels`), which compiles the one set of equations in
+:mod:`quadsim.dynamics.euler6dof`.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from quadsim import _kernels
+from quadsim._validation import as_finite_vector, check_choice, check_finite_real, check_positive
+from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
+from quadsim.errors import GimbalLockError, NonFiniteStateError
+from quadsim.integrators import Integrator
+from quadsim.params import QuadrotorParameters
+from quadsim.state import CONTROL_SIZE, STATE_INDEX, STATE_NAMES, STATE_SIZE
+
+__all__ = ["ModelBase", "NonlinearQuadrotor"]
+
+_METHOD_IDS = {Integrator.EULER: _kernels.METHOD_EULER, Integrator.RK4: _kernels.METHOD_RK4}
+_INITIAL_CAPACITY = 1024
+
+
+class ModelBase(ABC):
+    """Interface of a stepped simulation model (one vehicle, fixed ``dt``)."""
+
+    @abstractmethod
+    def run_step(self, u: Any) -> np.ndarray:
+        """Advance one step with input ``u`` and return the (selected) new state."""
+
+    @property
+    @abstractmethod
+    def current_state(self) -> np.ndarray:
+        """Most recent full state."""
+
+    @abstractmethod
+    def restart(self) -> None:
+        """Return to the initial state and clear the history."""
+
+
+def _selection_indices(selected: Sequence[str | int] | None) -> np.ndarray | None:
+    if selected is None:
+        return None
+    if isinstance(selected, str | bytes) or not isinstance(selected, Sequence):
+        raise TypeError(
+            f"selected_state_output must be a sequence of state names or indices, got {selected!r}"
+        )
+    indices = []
+    for item in selected:
+        if isinstance(item, str):
+            if item not in STATE_INDEX:
+                raise ValueError(
+                    f"selected_state_output: unknown state name {item!r}; "
+                    f"expected one of {', '.join(STATE_NAMES)}"
+                )
+            indices.append(STATE_INDEX[item])
+        elif isinstance(item, int | np.integer) and not isinstance(item, bool):
+            if not 0 <= int(item) < STATE_SIZE:
+                raise ValueError(
+                    f"selected_state_output: index {item!r} out of range 0..{STATE_SIZE - 1}"
+                )
+            indices.append(int(item))
+        else:
+            raise TypeError(
+                f"selected_state_output entries must be state names or indices, got {item!r}"
+            )
+    if not indices:
+        raise ValueError("selected_state_output must name at least one state, got []")
+    return np.array(indices, dtype=np.intp)
+
+
+class NonlinearQuadrotor(ModelBase):
+    """Pure-physics 6-DoF rigid-body quadrotor in the NED frame (ZYX Euler attitude).
+
+    Action: ``[T, tau_x, tau_y, tau_z]``, collective thrust (N, along body -z) and body-frame
+    torques (N*m). Motor mixing is not part of this class (see
+    :class:`quadsim.allocation.XConfigAllocator` and the environments).
+
+    Parameters
+    ----------
+    x0 : array_like
+        Initial state, 12 finite entries in the layout of :data:`quadsim.state.STATE_NAMES`
+        (NED position m, body velocity m/s, Euler angles rad, body rates rad/s). Copied.
+    selected_state_output : sequence of str or int, optional
+        States that :meth:`run_step` returns, by name (``"phi"``) or index, in the order
+        given. ``None`` returns all 12.
+    t0 : float
+        Time of the initial state, s.
+    dt : float
+        Step size, s (> 0). The input is held constant over each step.
+    integrator : {"rk4", "euler"}
+        Fixed-step method.
+    params : QuadrotorParameters, optional
+        Vehicle parameters (keyword-only); default the spec's 1.5 kg platform.
+
+    Raises
+    ------
+    ValueError
+        On a wrong-sized or non-finite ``x0``, ``x0`` at gimbal lock, ``dt <= 0``, an unknown
+        integrator or an unknown selected state.
+    TypeError
+        On arguments of the wrong type.
+
+    Notes
+    -----
+    Time of step ``k`` is ``t0 + k * dt`` (computed, never accumulated). The history holds the
+    states (N+1, 12) including ``x0``, the controls (N, 4) and the times (N+1,); it grows by
+    doubling (amortised O(1) append) and costs 16 float64 per step.
+
+    A step whose result has ``|cos(theta)| < GIMBAL_LOCK_COS_THRESHOLD`` raises
+    :class:`~quadsim.errors.GimbalLockError`; one with a non-finite result raises
+    :class:`~quadsim.errors.NonFiniteStateError`. Either way the step is not taken: state,
+    time and history stay as they were.
+    """
+
+    def __init__(
+        self,
+        x0: Any,
+        selected_state_output: Sequence[str | int] | None = None,
+        t0: float = 0,
+        dt: float = 0.01,
+        integrator: str = "rk4",
+        *,
+        params: QuadrotorParameters | None = None,
+    ) -> None:
+        x0_arr = as_finite_vector(x0, "x0", STATE_SIZE)
+        if abs(math.cos(x0_arr[STATE_INDEX["theta"]])) < GIMBAL_LOCK_COS_THRESHOLD:
+            raise ValueError(
+                f"x0: theta={x0_arr[STATE_INDEX['theta']]!r} rad is at the Euler gimbal lock "
+                f"(|cos(theta)| < {GIMBAL_LOCK_COS_THRESHOLD})"
+            )
+        method = Integrator(check_choice(integrator, "integrator", [m.value for m in Integrator]))
+        if params is None:
+            params = QuadrotorParameters()
+        elif not isinstance(params, QuadrotorParameters):
+            raise TypeError(f"params must be a QuadrotorParameters, got {type(params).__name__}")
+        self._selection = _selection_indices(selected_state_output)
+        self._t0 = check_finite_real(t0, "t0")
+        self._dt = check_positive(dt, "dt")
+        self._integrator = method
+        self._method_id = _METHOD_IDS[method]
+        self._params = params
+        self._param_array = params.as_array()
+        self._x0 = x0_arr
+        self._work = np.empty((5, STATE_SIZE))
+        self._u_buffer = np.empty(CONTROL_SIZE)
+        self._allocate(_INITIAL_CAPACITY)
+
+    def _allocate(self, capacity: int) -> None:
+        self._states = np.empty((capacity + 1, STATE_SIZE))
+        self._controls = np.empty((capacity, CONTROL_SIZE))
+        self._states[0] = self._x0
+        self._k = 0
+
+    def _grow(self) -> None:
+        capacity = 2 * self._controls.shape[0]
+        states = np.empty((capacity + 1, STATE_SIZE))
+        controls = np.empty((capacity, CONTROL_SIZE))
+        states[: self._k + 1] = self._states[: self._k + 1]
+        controls[: self._k] = self._controls[: self._k]
+        self._states, self._controls = states, controls
+
+    # ------------------------------------------------------------------ stepping
+    def run_step(self, u: Any) -> np.ndarray:
+        """Advance one step of ``dt`` with the virtual control ``u`` held constant.
+
+        Parameters
+        ----------
+        u : array_like
+            ``[T, tau_x, tau_y, tau_z]``: 4 finite entries, N and N*m (body frame).
+
+        Returns
+        -------
+        numpy.ndarray
+            A flat copy of the new state (12,), or of the ``selected_state_output`` entries in
+            the order asked.
+
+        Raises
+        ------
+        ValueError
+            If ``u`` does not have 4 finite entries (nothing changes).
+        GimbalLockError, NonFiniteStateError
+            If the step would end at the Euler singularity or with a non-finite state (the
+            step is not taken).
+        """
+        u_arr = np.asarray(u, dtype=np.float64)
+        if u_arr.size != CONTROL_SIZE:
+            raise ValueError(
+                f"u must have {CONTROL_SIZE} elements [T, tau_x, tau_y, tau_z], "
+                f"got {u_arr.size} (shape {u_arr.shape})"
+            )
+        if u_arr.ndim != 1 or not u_arr.flags.c_contiguous:
+            u_arr = np.ascontiguousarray(u_arr.reshape(CONTROL_SIZE))
+        k = self._k
+        if k == self._controls.shape[0]:
+            self._grow()
+        status = _kernels.step_into(
+            self._states, self._controls, k, u_arr, self._dt, self._param_array,
+            self._method_id, self._work,
+        )  # fmt: skip
+        if status != _kernels.STATUS_OK:
+            self._raise_for(status, u_arr)
+        self._k = k + 1
+        if self._selection is None:
+            return self._states[k + 1].copy()
+        return self._states[k + 1, self._selection]
+
+    def _raise_for(self, status: int, u_arr: np.ndarray) -> None:
+        t_end = self._t0 + (self._k + 1) * self._dt
+        if status == _kernels.STATUS_BAD_INPUT:
+            raise ValueError(f"u must be finite, got {u_arr.tolist()!r}")
+        if status == _kernels.STATUS_GIMBAL_LOCK:
+            theta = self._states[self._k + 1, STATE_INDEX["theta"]]
+            raise GimbalLockError(
+                f"gimbal lock at t={t_end:.6g} s: theta={theta:.9g} rad gives "
+                f"|cos(theta)| < {GIMBAL_LOCK_COS_THRESHOLD}; the ZYX Euler kinematics are "
+                "singular there. Use a quaternion attitude model for manoeuvres through the "
+                "vertical. The step was not taken."
+            )
+        raise NonFiniteStateError(
+            f"the step to t={t_end:.6g} s produced a non-finite state with u={u_arr.tolist()!r}; "
+            "the step was not taken (reduce dt or the input)."
+        )
+
+    def restart(self) -> None:
+        """Return to ``x0`` at ``t0`` and clear the history (buffers are reused)."""
+        self._states[0] = self._x0
+        self._k = 0
+
+    # ------------------------------------------------------------------ read-only views
+    @property
+    def current_state(self) -> np.ndarray:
+        """Most recent state as a flat (12,) float64 copy."""
+        return self._states[self._k].copy()
+
+    @property
+    def hover_thrust(self) -> float:
+        """Collective thrust that holds the vehicle stationary at level attitude, N (``m*g``)."""
+        return self._params.hover_thrust
+
+    @property
+    def params(self) -> QuadrotorParameters:
+        """The vehicle parameters (frozen)."""
+        return self._params
+
+    @property
+    def dt(self) -> float:
+        """Step size, s."""
+        return self._dt
+
+    @property
+    def t0(self) -> float:
+        """Time of the initial state, s."""
+        return self._t0
+
+    @property
+    def integrator(self) -> str:
+        """Integration method name, ``"rk4"`` or ``"euler"``."""
+        return self._integrator.value
+
+    @property
+    def step_count(self) -> int:
+        """Number of steps taken since construction or the last :meth:`restart`."""
+        return self._k
+
+    @property
+    def time(self) -> float:
+        """Current time ``t0 + step_count * dt``, s."""
+        return self._t0 + self._k * self._dt
+
+    @property
+    def initial_state(self) -> np.ndarray:
+        """The initial state ``x0`` as a (12,) copy."""
+        return self._x0.copy()
+
+    @property
+    def state_history(self) -> np.ndarray:
+        """States from ``x0`` to now, shape (step_count + 1, 12) (a copy)."""
+        return self._states[: self._k + 1].copy()
+
+    @property
+    def control_history(self) -> np.ndarray:
+        """Controls applied at each step, shape (step_count, 4) (a copy)."""
+        return self._controls[: self._k].copy()
+
+    @property
+    def time_history(self) -> np.ndarray:
+        """Times of :attr:`state_history`, ``t0 + k*dt``, shape (step_count + 1,)."""
+        return self._t0 + np.arange(self._k + 1) * self._dt

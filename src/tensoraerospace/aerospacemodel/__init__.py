@@ -1,0 +1,1 @@
+"""Compatibility namespace (re-exports only)."""

@@ -1,0 +1,17 @@
+"""``tensoraerospace.aerospacemodel.quadrotor``: re-exports of quadsim's quadrotor model."""
+
+from quadsim import (
+    STATE_NAMES,
+    NonlinearQuadrotor,
+    QuadrotorParameters,
+    quadrotor_ode_6dof,
+    set_initial_state,
+)
+
+__all__ = [
+    "STATE_NAMES",
+    "NonlinearQuadrotor",
+    "QuadrotorParameters",
+    "quadrotor_ode_6dof",
+    "set_initial_state",
+]
