@@ -4,6 +4,7 @@ from quadsim.dynamics.euler6dof import (
     GIMBAL_LOCK_COS_THRESHOLD,
     body_to_earth_entries,
     euler6dof_rhs,
+    euler6dof_rhs_trig,
     quadrotor_ode_6dof,
     rotation_body_to_earth,
 )
@@ -12,6 +13,7 @@ __all__ = [
     "GIMBAL_LOCK_COS_THRESHOLD",
     "body_to_earth_entries",
     "euler6dof_rhs",
+    "euler6dof_rhs_trig",
     "quadrotor_ode_6dof",
     "rotation_body_to_earth",
 ]

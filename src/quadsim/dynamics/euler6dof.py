@@ -34,6 +34,7 @@ __all__ = [
     "GIMBAL_LOCK_COS_THRESHOLD",
     "body_to_earth_entries",
     "euler6dof_rhs",
+    "euler6dof_rhs_trig",
     "quadrotor_ode_6dof",
     "rotation_body_to_earth",
 ]
@@ -80,12 +81,22 @@ def euler6dof_rhs(u_b, v_b, w_b, phi, theta, psi, p, q, r, thrust, tau_x, tau_y,
         ``(dx_e, dy_e, dz_e, du_b, dv_b, dw_b, dphi, dtheta, dpsi, dp, dq, dr)`` in the state
         order of :data:`quadsim.state.STATE_NAMES`.
     """
-    s_phi = np.sin(phi)
-    c_phi = np.cos(phi)
-    s_theta = np.sin(theta)
-    c_theta = np.cos(theta)
-    s_psi = np.sin(psi)
-    c_psi = np.cos(psi)
+    return euler6dof_rhs_trig(
+        u_b, v_b, w_b, np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta),
+        np.sin(psi), np.cos(psi), p, q, r, thrust, tau_x, tau_y, tau_z,
+        m, g, Jx, Jy, Jz, kdx, kdy, kdz,
+    )  # fmt: skip
+
+
+@register_jitable
+def euler6dof_rhs_trig(u_b, v_b, w_b, s_phi, c_phi, s_theta, c_theta, s_psi, c_psi,
+                       p, q, r, thrust, tau_x, tau_y, tau_z,
+                       m, g, Jx, Jy, Jz, kdx, kdy, kdz):  # fmt: skip
+    """:func:`euler6dof_rhs` with the Euler angles given by their sines and cosines.
+
+    The equations live here; the angles enter them only through ``sin`` and ``cos``, so a caller
+    with its own (for example vectorised) sine and cosine routine evaluates the same physics.
+    """
     t_theta = s_theta / c_theta
 
     # 1. Position kinematics: r_e' = R_eb v_b (ZYX 321).
