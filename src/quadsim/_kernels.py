@@ -13,17 +13,22 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD, euler6dof_rhs
 
 __all__ = [
+    "DAMAGE_ROWS",
     "METHOD_EULER",
     "METHOD_RK4",
     "STATUS_BAD_INPUT",
     "STATUS_GIMBAL_LOCK",
     "STATUS_NON_FINITE",
     "STATUS_OK",
+    "advance_rotor_piece",
+    "decayed_effectiveness",
     "rhs_into",
+    "saturate_into",
     "step_into",
 ]
 
@@ -37,6 +42,11 @@ STATUS_BAD_INPUT = 3
 
 _N_STATE = 12
 _N_CONTROL = 4
+
+DAMAGE_ROWS = 5
+"""Rows of the damage array ``d`` (shape (5, n_rotors)) that the rotor kernels read:
+``d[0]`` mu at the anchor, ``d[1]`` anchor time (s), ``d[2]`` decay floor, ``d[3]`` decay time
+constant tau (s), ``d[4]`` 1.0 where the rotor's effectiveness is decaying, else 0.0."""
 
 
 @njit(cache=True, nogil=True)
@@ -104,4 +114,74 @@ def step_into(states, controls, k, u, dt, p, method, work):
         controls[k, i] = u[i]
     out = states[k + 1]
     _advance(states[k], controls[k], dt, p, method, out, work)
+    return check_state(out)
+
+
+@register_jitable
+def decayed_effectiveness(mu_anchor, t_anchor, mu_floor, tau, t):
+    """Effectiveness of a decaying rotor at time ``t`` (s): the exact exponential.
+
+    ``mu(t) = mu_floor + (mu_anchor - mu_floor) * exp(-(t - t_anchor) / tau)``, the solution of
+    ``mu' = -(mu - mu_floor) / tau`` through ``mu(t_anchor) = mu_anchor``. Floats or arrays.
+    """
+    return mu_floor + (mu_anchor - mu_floor) * np.exp(-(t - t_anchor) / tau)
+
+
+@njit(cache=True, nogil=True)
+def saturate_into(omega_sq, omega_sq_min, omega_sq_max, out):
+    """Clip rotor speeds squared into ``[omega_sq_min, omega_sq_max]`` ((rad/s)^2) into ``out``."""
+    for i in range(omega_sq.shape[0]):
+        out[i] = min(max(omega_sq[i], omega_sq_min), omega_sq_max)
+
+
+@njit(cache=True, nogil=True)
+def _rotor_rhs_into(x, omega_sq, t, p, mix, d, out, u):
+    """dx/dt with rotor commands ``omega_sq`` scaled by mu(t) and mixed by ``mix`` (4, n)."""
+    n = omega_sq.shape[0]
+    for j in range(4):
+        u[j] = 0.0
+    for i in range(n):
+        mu = d[0, i]
+        if d[4, i] != 0.0:
+            mu = decayed_effectiveness(d[0, i], d[1, i], d[2, i], d[3, i], t)
+        w = mu * omega_sq[i]
+        for j in range(4):
+            u[j] += mix[j, i] * w
+    rhs_into(x, u, p, out)
+
+
+@njit(cache=True, nogil=True)
+def advance_rotor_piece(x, omega_sq, t_a, t_b, p, mix, d, method, out, work, u):
+    """Advance ``x`` from ``t_a`` to ``t_b`` with saturated rotor commands ``omega_sq`` held.
+
+    The rotor effectiveness follows ``d`` (see :data:`DAMAGE_ROWS`) at every integrator stage
+    time, so a decaying rotor is exact inside the piece. No event may fall inside
+    ``(t_a, t_b)``: the caller splits its step at event times. ``work`` is (5, 12) scratch,
+    ``u`` (4,) scratch. Returns the state status code of the result.
+    """
+    h = t_b - t_a
+    k1 = work[0]
+    if method == METHOD_EULER:
+        _rotor_rhs_into(x, omega_sq, t_a, p, mix, d, k1, u)
+        for i in range(_N_STATE):
+            out[i] = x[i] + h * k1[i]
+        return check_state(out)
+    k2 = work[1]
+    k3 = work[2]
+    k4 = work[3]
+    xs = work[4]
+    half = 0.5 * h
+    _rotor_rhs_into(x, omega_sq, t_a, p, mix, d, k1, u)
+    for i in range(_N_STATE):
+        xs[i] = x[i] + half * k1[i]
+    _rotor_rhs_into(xs, omega_sq, t_a + half, p, mix, d, k2, u)
+    for i in range(_N_STATE):
+        xs[i] = x[i] + half * k2[i]
+    _rotor_rhs_into(xs, omega_sq, t_a + half, p, mix, d, k3, u)
+    for i in range(_N_STATE):
+        xs[i] = x[i] + h * k3[i]
+    _rotor_rhs_into(xs, omega_sq, t_b, p, mix, d, k4, u)
+    sixth = h / 6.0
+    for i in range(_N_STATE):
+        out[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return check_state(out)
