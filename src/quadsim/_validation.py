@@ -16,10 +16,14 @@ import numpy as np
 __all__ = [
     "as_finite_array",
     "as_finite_vector",
+    "as_real_array",
     "check_choice",
     "check_finite_real",
+    "check_index",
     "check_nonnegative",
+    "check_nonnegative_int",
     "check_positive",
+    "check_unit_interval",
 ]
 
 
@@ -64,13 +68,50 @@ def check_nonnegative(value: Any, name: str) -> float:
     return out
 
 
-def as_finite_array(value: Any, name: str, trailing: int) -> np.ndarray:
-    """Return ``value`` as a float64 array of shape ``(..., trailing)`` with finite entries.
+def check_nonnegative_int(value: Any, name: str) -> int:
+    """Return ``value`` as an int, or raise unless it is an integer >= 0 (``bool`` refused).
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not an integer.
+    ValueError
+        If ``value`` is negative.
+    """
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise TypeError(f"{name} must be an int, got {type(value).__name__} {_describe(value)}")
+    out = int(value)
+    if out < 0:
+        raise ValueError(f"{name} must be >= 0, got {out!r}")
+    return out
+
+
+def check_index(value: Any, name: str, size: int, size_name: str) -> int:
+    """Return ``value`` as an int, or raise unless ``0 <= value < size`` (``bool`` refused).
+
+    ``size_name`` names the bound in the message (for example ``"n_rotors"``).
+    """
+    out = check_nonnegative_int(value, name)
+    if out >= size:
+        raise ValueError(f"{name} must be < {size_name}={size}, got {out!r}")
+    return out
+
+
+def check_unit_interval(value: Any, name: str) -> float:
+    """Return ``value`` as a float, or raise unless it is a real number in ``[0, 1]``."""
+    out = check_finite_real(value, name)
+    if not 0.0 <= out <= 1.0:
+        raise ValueError(f"{name} must be in [0, 1], got {out!r}")
+    return out
+
+
+def as_real_array(value: Any, name: str, trailing: int) -> np.ndarray:
+    """Return ``value`` as a float64 array of shape ``(..., trailing)`` (entries not checked).
 
     Raises
     ------
     ValueError
-        If the last axis is not of length ``trailing`` or an entry is NaN or infinite.
+        If the last axis is not of length ``trailing``.
     TypeError
         If ``value`` cannot be read as a real array.
     """
@@ -82,6 +123,20 @@ def as_finite_array(value: Any, name: str, trailing: int) -> np.ndarray:
         ) from exc
     if arr.ndim == 0 or arr.shape[-1] != trailing:
         raise ValueError(f"{name} must have shape (..., {trailing}), got shape {arr.shape}")
+    return arr
+
+
+def as_finite_array(value: Any, name: str, trailing: int) -> np.ndarray:
+    """Return ``value`` as a float64 array of shape ``(..., trailing)`` with finite entries.
+
+    Raises
+    ------
+    ValueError
+        If the last axis is not of length ``trailing`` or an entry is NaN or infinite.
+    TypeError
+        If ``value`` cannot be read as a real array.
+    """
+    arr = as_real_array(value, name, trailing)
     if not np.isfinite(arr).all():
         raise ValueError(f"{name} must be finite, got non-finite entries in {_describe(arr)}")
     return arr
