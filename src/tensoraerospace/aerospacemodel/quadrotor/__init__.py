@@ -4,6 +4,8 @@ from quadsim import (
     STATE_NAMES,
     NonlinearQuadrotor,
     QuadrotorParameters,
+    XConfigAllocator,
+    default_allocator,
     quadrotor_ode_6dof,
     set_initial_state,
 )
@@ -12,6 +14,8 @@ __all__ = [
     "STATE_NAMES",
     "NonlinearQuadrotor",
     "QuadrotorParameters",
+    "XConfigAllocator",
+    "default_allocator",
     "quadrotor_ode_6dof",
     "set_initial_state",
 ]
