@@ -23,6 +23,12 @@ from quadsim.dynamics.euler6dof import (
     quadrotor_ode_6dof,
     rotation_body_to_earth,
 )
+from quadsim.envs import (
+    NonlinearQuadrotorEnv,
+    QuadrotorFaultRecoveryEnv,
+    QuadrotorHoverEnv,
+    TerminationReason,
+)
 from quadsim.errors import GimbalLockError, NonFiniteStateError, SimulationError
 from quadsim.integrators import Integrator, euler_step, rk4_step
 from quadsim.model import ModelBase, NonlinearQuadrotor
@@ -55,12 +61,16 @@ __all__ = [
     "MotorEfficiencyDecay",
     "NonFiniteStateError",
     "NonlinearQuadrotor",
+    "NonlinearQuadrotorEnv",
+    "QuadrotorFaultRecoveryEnv",
+    "QuadrotorHoverEnv",
     "QuadrotorParameters",
     "RotorDamageEvent",
     "RotorDamageManager",
     "RotorDamageState",
     "RotorLossEvent",
     "SimulationError",
+    "TerminationReason",
     "XConfigAllocator",
     "__version__",
     "default_allocator",

@@ -1,6 +1,9 @@
 """Compiled (Numba) single-vehicle kernels of the Euler 6-DoF model.
 
-The physics is :func:`quadsim.dynamics.euler6dof.euler6dof_rhs`, compiled here, not rewritten.
+The physics is :func:`quadsim.dynamics.euler6dof.euler6dof_rhs_trig`, compiled here, not
+rewritten; the sines and cosines of the Euler angles that feed it come from :func:`sincos`, the
+one sine/cosine routine of every compiled path (single vehicle, batch, env), so that those paths
+agree bit for bit.
 What is written out again is the integrators' arithmetic (the Butcher tableaux of
 :mod:`quadsim.integrators`) as scalar loops into preallocated buffers, so that a step allocates
 nothing. ``tests/validation/test_kernels.py`` pins every kernel to the NumPy reference.
@@ -11,24 +14,29 @@ keep its state untouched.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
-from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD, euler6dof_rhs
+from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD, euler6dof_rhs_trig
 
 __all__ = [
     "DAMAGE_ROWS",
     "METHOD_EULER",
     "METHOD_RK4",
+    "SINCOS_REDUCTION_LIMIT",
     "STATUS_BAD_INPUT",
     "STATUS_GIMBAL_LOCK",
     "STATUS_NON_FINITE",
     "STATUS_OK",
     "advance_rotor_piece",
+    "command_to_rotors",
     "decayed_effectiveness",
+    "effective_mix_into",
+    "effectiveness",
     "rhs_into",
-    "saturate_into",
     "step_into",
 ]
 
@@ -49,11 +57,105 @@ DAMAGE_ROWS = 5
 constant tau (s), ``d[4]`` 1.0 where the rotor's effectiveness is decaying, else 0.0."""
 
 
+# pi/2 split for the Cody-Waite reduction (the constants of fdlibm's e_rem_pio2.c): _PIO2_1,
+# _PIO2_2 and _PIO2_3 carry 33 significant bits each, so ``n * _PIO2_k`` is exact for
+# |n| <= 2**20; _PIO2_3T is the next 53 bits. Together they hold pi/2 to about 2**-152.
+_PIO2_1 = float.fromhex("0x1.921fb54400000p+0")
+_PIO2_2 = float.fromhex("0x1.0b4611a600000p-34")
+_PIO2_3 = float.fromhex("0x1.3198a2e000000p-69")
+_PIO2_3T = float.fromhex("0x1.b839a252049c1p-104")
+_INV_PIO2 = float.fromhex("0x1.45f306dc9c883p-1")
+_ROUND_MAGIC = 6755399441055744.0  # 1.5 * 2**52: (y + M) - M rounds y to the nearest integer
+
+# Minimax polynomials of FreeBSD msun k_sin.c / k_cos.c (fdlibm lineage), |r| <= ~pi/4.
+_S1 = -1.66666666666666324348e-01
+_S2 = 8.33333333332248946124e-03
+_S3 = -1.98412698298579493134e-04
+_S4 = 2.75573137070700676789e-06
+_S5 = -2.50507602534068634195e-08
+_S6 = 1.58969099521155010221e-10
+_C1 = 4.16666666666666019037e-02
+_C2 = -1.38888888888741095749e-03
+_C3 = 2.48015872894767294178e-05
+_C4 = -2.75573143513906633035e-07
+_C5 = 2.08757232129817482790e-09
+_C6 = -1.13596475577881948265e-11
+
+SINCOS_REDUCTION_LIMIT: float = 2.0**19 * (math.pi / 2.0)
+"""Largest ``|x|`` (rad, about 8.2e5) that :func:`sincos_reduced` handles (``|n| <= 2**19``
+quarter turns keeps every product ``n * _PIO2_k`` exact); :func:`sincos` hands larger or
+non-finite angles to libm."""
+
+
+@register_jitable
+def _two_diff(a, b):
+    """``(s, e)`` with ``s = fl(a - b)`` and ``s + e = a - b`` exactly (Knuth's TwoSum)."""
+    s = a - b
+    bb = s - a
+    e = (a - (s - bb)) - (b + bb)
+    return s, e
+
+
+@register_jitable
+def sincos_reduced(x):
+    """``(sin(x), cos(x))`` for ``|x| <= SINCOS_REDUCTION_LIMIT``, without branches.
+
+    Straight-line arithmetic, so a loop over many angles vectorises (SIMD). Cody-Waite
+    reduction ``x = n*pi/2 + r`` with the three-part pi/2 and two exact TwoSum steps gives
+    ``r`` as a double-double ``r_hi + r_lo`` to about 2**-100 relative; the fdlibm kernels
+    ``__kernel_sin(r_hi, r_lo)`` and ``__kernel_cos(r_hi, r_lo)`` then give results within
+    about 1 ulp, and the quadrant ``n mod 4`` picks and signs them. Outside the range the
+    result is meaningless (callers check the range, see :func:`sincos`).
+    """
+    fn = (x * _INV_PIO2 + _ROUND_MAGIC) - _ROUND_MAGIC
+    r1 = x - fn * _PIO2_1
+    s, e1 = _two_diff(r1, fn * _PIO2_2)
+    r_hi0, e2 = _two_diff(s, fn * _PIO2_3)
+    tail = fn * _PIO2_3T - e1 - e2
+    r_hi = r_hi0 - tail
+    r_lo = (r_hi0 - r_hi) - tail
+
+    z = r_hi * r_hi
+    w = z * z
+    v = z * r_hi
+    rs = _S2 + z * (_S3 + z * _S4) + z * w * (_S5 + z * _S6)
+    sin_r = r_hi - ((z * (0.5 * r_lo - v * rs) - r_lo) - v * _S1)
+    rc = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
+    hz = 0.5 * z
+    one_m_hz = 1.0 - hz
+    cos_r = one_m_hz + (((1.0 - one_m_hz) - hz) + (z * rc - r_hi * r_lo))
+
+    quadrant = np.int64(fn) & 3
+    odd = (quadrant & 1) != 0
+    sin_sign = 1.0 - (quadrant & 2)
+    cos_sign = 1.0 - ((quadrant + 1) & 2)
+    sin_x = (cos_r if odd else sin_r) * sin_sign
+    cos_x = (sin_r if odd else cos_r) * cos_sign
+    return sin_x, cos_x
+
+
+@register_jitable
+def sincos(x):
+    """``(sin(x), cos(x))`` of an angle ``x`` (rad), within about 1 ulp, any float.
+
+    :func:`sincos_reduced` where ``|x| <= SINCOS_REDUCTION_LIMIT``; libm's ``sin``/``cos``
+    for larger or non-finite ``x`` (where a Cody-Waite reduction would lose accuracy). Both
+    branches are deterministic, so a vectorised loop that calls :func:`sincos_reduced` on
+    in-range angles agrees bit for bit with this function.
+    """
+    if abs(x) <= SINCOS_REDUCTION_LIMIT:
+        return sincos_reduced(x)
+    return math.sin(x), math.cos(x)
+
+
 @njit(cache=True, nogil=True)
 def rhs_into(x, u, p, out):
     """Write dx/dt for state ``x`` (12,), control ``u`` (4,), params ``p`` (8,) to ``out``."""
-    d = euler6dof_rhs(
-        x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11],
+    s_phi, c_phi = sincos(x[6])
+    s_theta, c_theta = sincos(x[7])
+    s_psi, c_psi = sincos(x[8])
+    d = euler6dof_rhs_trig(
+        x[3], x[4], x[5], s_phi, c_phi, s_theta, c_theta, s_psi, c_psi, x[9], x[10], x[11],
         u[0], u[1], u[2], u[3],
         p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7],
     )  # fmt: skip
@@ -96,7 +198,7 @@ def check_state(x):
     for i in range(_N_STATE):
         if not np.isfinite(x[i]):
             return STATUS_NON_FINITE
-    if abs(np.cos(x[7])) < GIMBAL_LOCK_COS_THRESHOLD:
+    if abs(sincos(x[7])[1]) < GIMBAL_LOCK_COS_THRESHOLD:
         return STATUS_GIMBAL_LOCK
     return STATUS_OK
 
@@ -128,10 +230,24 @@ def decayed_effectiveness(mu_anchor, t_anchor, mu_floor, tau, t):
 
 
 @njit(cache=True, nogil=True)
-def saturate_into(omega_sq, omega_sq_min, omega_sq_max, out):
-    """Clip rotor speeds squared into ``[omega_sq_min, omega_sq_max]`` ((rad/s)^2) into ``out``."""
-    for i in range(omega_sq.shape[0]):
-        out[i] = min(max(omega_sq[i], omega_sq_min), omega_sq_max)
+def effectiveness(d, i, t):
+    """Effectiveness of rotor ``i`` at time ``t`` from the damage array ``d`` (see DAMAGE_ROWS)."""
+    if d[4, i] != 0.0:
+        return decayed_effectiveness(d[0, i], d[1, i], d[2, i], d[3, i], t)
+    return d[0, i]
+
+
+@njit(cache=True, nogil=True)
+def effective_mix_into(omega_sq, t, mix, d, omega_sq_eff, u):
+    """``omega_sq_eff = mu(t) * omega_sq`` and ``u = mix @ omega_sq_eff`` (``mix`` is (4, n))."""
+    n = omega_sq.shape[0]
+    for j in range(4):
+        u[j] = 0.0
+    for i in range(n):
+        w = effectiveness(d, i, t) * omega_sq[i]
+        omega_sq_eff[i] = w
+        for j in range(4):
+            u[j] += mix[j, i] * w
 
 
 @njit(cache=True, nogil=True)
@@ -141,13 +257,38 @@ def _rotor_rhs_into(x, omega_sq, t, p, mix, d, out, u):
     for j in range(4):
         u[j] = 0.0
     for i in range(n):
-        mu = d[0, i]
-        if d[4, i] != 0.0:
-            mu = decayed_effectiveness(d[0, i], d[1, i], d[2, i], d[3, i], t)
-        w = mu * omega_sq[i]
+        w = effectiveness(d, i, t) * omega_sq[i]
         for j in range(4):
             u[j] += mix[j, i] * w
     rhs_into(x, u, p, out)
+
+
+@njit(cache=True, nogil=True)
+def command_to_rotors(command, virtual, unmix, omega_sq_min, omega_sq_max, omega_sq, omega_sq_sat):
+    """Rotor speeds squared for an env action, and their saturated copy.
+
+    ``virtual``: ``omega_sq = unmix @ command`` (``unmix`` is (n, 4)); else the command is
+    ``omega_sq`` itself. Returns ``STATUS_BAD_INPUT`` for a non-finite command, else 1 if some
+    rotor saturates and 0 if none does.
+    """
+    n = omega_sq.shape[0]
+    for j in range(command.shape[0]):
+        if not np.isfinite(command[j]):
+            return STATUS_BAD_INPUT
+    saturated = 0
+    for i in range(n):
+        if virtual:
+            w = 0.0
+            for j in range(4):
+                w += unmix[i, j] * command[j]
+        else:
+            w = command[i]
+        omega_sq[i] = w
+        w_sat = min(max(w, omega_sq_min), omega_sq_max)
+        omega_sq_sat[i] = w_sat
+        if w_sat != w:
+            saturated = 1
+    return saturated
 
 
 @njit(cache=True, nogil=True)

@@ -1,0 +1,558 @@
+"""``NonlinearQuadrotorEnv``: the spec's Gymnasium environment over the 6-DoF model.
+
+Data flow of one step (each arrow one function call, no value going back)::
+
+    action -> (virtual: unmix) -> saturate omega^2 -> mu(t) -> mix -> integrate [t, t + dt],
+    split at the event times inside the step -> check the state -> observation, reward, info
+
+The integration of a piece with rotor effectiveness that changes inside it is
+:func:`quadsim._kernels.advance_rotor_piece`, shared with the batch engine.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from enum import Enum
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from quadsim import _kernels
+from quadsim._validation import (
+    as_finite_vector,
+    check_choice,
+    check_nonnegative,
+    check_positive,
+)
+from quadsim.allocation import XConfigAllocator, default_allocator
+from quadsim.damage.events import DamageEvent
+from quadsim.damage.manager import DamageLogEntry, RotorDamageManager
+from quadsim.damage.profile import DamageProfile
+from quadsim.damage.state import RotorDamageState
+from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
+from quadsim.integrators import Integrator
+from quadsim.params import QuadrotorParameters
+from quadsim.state import CONTROL_SIZE, STATE_INDEX, STATE_SIZE
+
+__all__ = ["ActionMode", "NonlinearQuadrotorEnv", "RewardFunction", "TerminationReason"]
+
+RewardFunction = Callable[[np.ndarray, np.ndarray, np.ndarray, dict], float]
+"""``reward_fn(obs, action, next_obs, info) -> float``."""
+
+_NO_DAMAGE = DamageProfile(())
+_METHOD_IDS = {Integrator.EULER: _kernels.METHOD_EULER, Integrator.RK4: _kernels.METHOD_RK4}
+
+
+class ActionMode(str, Enum):
+    """What an action means.
+
+    Members
+    -------
+    VIRTUAL
+        ``[T, tau_x, tau_y, tau_z]`` in N and N*m (body frame); the env unmixes it to rotor
+        commands only when it must (damage, saturation).
+    ROTOR
+        ``[omega_1^2, ..., omega_4^2]`` in (rad/s)^2, PX4 Quad-X order; the env mixes it.
+    """
+
+    VIRTUAL = "virtual"
+    ROTOR = "rotor"
+
+
+class TerminationReason(str, Enum):
+    """Why an episode terminated (``info["termination"]``).
+
+    Members
+    -------
+    GIMBAL_LOCK
+        ``|cos(theta)|`` fell below :data:`quadsim.GIMBAL_LOCK_COS_THRESHOLD`.
+    NON_FINITE
+        The step produced NaN or infinite states.
+    LEFT_SAFE_BOX
+        A task environment's vehicle left its safe set (position, speed, tilt or rate bounds).
+    """
+
+    GIMBAL_LOCK = "gimbal_lock"
+    NON_FINITE = "non_finite_state"
+    LEFT_SAFE_BOX = "left_safe_box"
+
+
+_STATUS_REASONS = {
+    _kernels.STATUS_GIMBAL_LOCK: TerminationReason.GIMBAL_LOCK,
+    _kernels.STATUS_NON_FINITE: TerminationReason.NON_FINITE,
+}
+
+
+class NonlinearQuadrotorEnv(gym.Env):
+    r"""Gymnasium env over the nonlinear 6-DoF quadrotor, with rotor-level damage events.
+
+    **Env card** (``NonlinearQuadrotor-v0``)
+
+    ============  ==============================================================================
+    Observation   ``Box(-inf, inf, (12,), float64)``: the full state (NED position m, body
+                  velocity m/s, ZYX Euler angles rad, body rates rad/s).
+    Action        ``"virtual"``: ``Box([thrust_min, -torque_max x3], [thrust_max, torque_max x3])``
+                  of ``[T, tau_x, tau_y, tau_z]`` (N, N*m). ``"rotor"``:
+                  ``Box(omega_min^2, omega_max^2, (4,))`` of rotor speeds squared, (rad/s)^2.
+    Reward        ``reward_fn(obs, action, next_obs, info)`` if given, else 0.0.
+    Start state   ``initial_state`` (or ``reset(options={"initial_state": ...})``); nothing random.
+    Termination   gimbal lock or a non-finite state (``info["termination"]`` says which); the
+                  last finite state is returned and later steps return it unchanged.
+    Truncation    after ``number_time_steps`` steps.
+    ============  ==============================================================================
+
+    Gymnasium's env checker warns about this env's spaces, by design: the observation is the
+    physical state, unbounded; the actions are in physical units, not normalised to [-1, 1].
+    The task environments (``QuadrotorHover-v0``, ``QuadrotorFaultRecovery-v0``) have bounded
+    observations and normalised actions.
+
+    **Command path.** Actions are validated (4 finite entries; otherwise ``ValueError`` and
+    nothing changes). Rotor commands are clipped to ``[omega_min^2, omega_max^2]`` (the rotor
+    physics), scaled by the rotor effectiveness ``mu_i(t)``, and mixed to ``(T, tau)`` at every
+    integrator stage. In virtual mode with every rotor healthy, no event in the step and an
+    action the rotors can deliver, the mix/unmix round trip is skipped: the step is then bit for
+    bit the bare :class:`~quadsim.NonlinearQuadrotor` step. A virtual action outside the
+    virtual action space's bounds is not clipped to those bounds; it is delivered as far as the
+    rotors can (``info["saturated"]`` tells).
+
+    **Damage.** Events fire in ``(t_previous, t_current]`` and take effect at exactly their
+    trigger time: the step is integrated in pieces split at event times. An event at ``t = 0``
+    fires on the first step after a reset; an injected event whose time has passed fires at the
+    start of the next step.
+
+    **Info** (every step): ``time`` (s, end of step), ``u_virtual_eff`` (the ``(T, tau)``
+    delivered at the start of the step, after saturation and damage), ``saturated`` (bool).
+    With a damage profile (or after an injection): ``damage_state`` (mu per rotor at the end
+    of the step, (4,)), ``omega2_cmd`` (the commanded rotor speeds squared), ``omega2_eff``
+    (``mu * saturated command`` at the start of the step), and ``damage_events_triggered``
+    (labels, or the class names) on the steps where events fired. On termination,
+    ``termination`` holds the :class:`TerminationReason` value.
+
+    Parameters
+    ----------
+    initial_state : array_like
+        12-element initial state (see :mod:`quadsim.state`).
+    number_time_steps : int
+        Episode length cap (steps, >= 1); the episode truncates after it.
+    dt : float
+        Step (s, > 0). Default 0.01.
+    integrator : {"rk4", "euler"}
+        Fixed-step method.
+    action_space : {"virtual", "rotor"}
+        Action mode, see :class:`ActionMode`.
+    allocator : XConfigAllocator, optional
+        Mixer for rotor commands; ``None`` builds :func:`~quadsim.default_allocator` from
+        ``params`` (its arm length).
+    damage_profile : DamageProfile, optional
+        Events replayed every episode.
+    damage_event_callback : callable, optional
+        ``f(event, state)`` called once per fired event, after it is applied, with a read-only
+        :class:`~quadsim.damage.RotorDamageState` snapshot.
+    omega_min, omega_max : float
+        Rotor speed bounds, rad/s (``0 <= omega_min < omega_max``).
+    params : QuadrotorParameters, optional
+        Vehicle (keyword-only; default the spec's).
+    reward_fn : callable, optional
+        ``reward_fn(obs, action, next_obs, info) -> float``.
+    render_mode : {"rgb_array", "human"}, optional
+        ``"rgb_array"`` returns an (H, W, 3) uint8 frame drawn with matplotlib (the ``viz``
+        extra); ``"human"`` shows it in a window.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
+
+    def __init__(
+        self,
+        initial_state: Any,
+        number_time_steps: int,
+        *,
+        dt: float = 0.01,
+        integrator: str = "rk4",
+        action_space: str = "virtual",
+        allocator: XConfigAllocator | None = None,
+        damage_profile: DamageProfile | None = None,
+        damage_event_callback: Callable[[Any, Any], None] | None = None,
+        omega_min: float = 0.0,
+        omega_max: float = 1000.0,
+        params: QuadrotorParameters | None = None,
+        reward_fn: RewardFunction | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        x0 = as_finite_vector(initial_state, "initial_state", STATE_SIZE)
+        _check_not_gimbal_locked(x0, "initial_state")
+        if isinstance(number_time_steps, bool) or not isinstance(
+            number_time_steps, int | np.integer
+        ):
+            raise TypeError(
+                f"number_time_steps must be an int, got {type(number_time_steps).__name__}"
+            )
+        if number_time_steps < 1:
+            raise ValueError(f"number_time_steps must be >= 1, got {number_time_steps!r}")
+        step = check_positive(dt, "dt")
+        method = Integrator(check_choice(integrator, "integrator", [m.value for m in Integrator]))
+        mode = ActionMode(check_choice(action_space, "action_space", [m.value for m in ActionMode]))
+        if params is None:
+            params = QuadrotorParameters()
+        elif not isinstance(params, QuadrotorParameters):
+            raise TypeError(f"params must be a QuadrotorParameters, got {type(params).__name__}")
+        if allocator is None:
+            allocator = default_allocator(params)
+        elif not isinstance(allocator, XConfigAllocator):
+            raise TypeError(
+                f"allocator must be an XConfigAllocator or None, got {type(allocator).__name__}"
+            )
+        w_min = check_nonnegative(omega_min, "omega_min")
+        w_max = check_positive(omega_max, "omega_max")
+        if not w_min < w_max:
+            raise ValueError(
+                f"omega_min must be < omega_max, got omega_min={w_min!r}, omega_max={w_max!r}"
+            )
+        if damage_profile is not None and not isinstance(damage_profile, DamageProfile):
+            raise TypeError(
+                "damage_profile must be a DamageProfile or None, got "
+                f"{type(damage_profile).__name__}"
+            )
+        callables = (("damage_event_callback", damage_event_callback), ("reward_fn", reward_fn))
+        for name, fn in callables:
+            if fn is not None and not callable(fn):
+                raise TypeError(f"{name} must be callable or None, got {type(fn).__name__}")
+        if render_mode is not None:
+            check_choice(render_mode, "render_mode", self.metadata["render_modes"])
+
+        self.render_mode = render_mode
+        self._x0 = x0
+        self._n_steps = int(number_time_steps)
+        self._dt = step
+        self._integrator = method
+        self._method_id = _METHOD_IDS[method]
+        self._mode = mode
+        self._params = params
+        self._param_array = params.as_array()
+        self._allocator = allocator
+        self._mix = np.ascontiguousarray(allocator.matrix)
+        self._unmix = np.ascontiguousarray(allocator.matrix_inverse)
+        self._n_rotors = allocator.n_rotors
+        self._w2_min = w_min * w_min
+        self._w2_max = w_max * w_max
+        self._omega_bounds = (w_min, w_max)
+        self._profile = damage_profile
+        self._callback = damage_event_callback
+        self._reward_fn = reward_fn
+        self._manager = RotorDamageManager(damage_profile, n_rotors=self._n_rotors)
+
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (STATE_SIZE,), np.float64)
+        if mode is ActionMode.VIRTUAL:
+            t_max = params.torque_max
+            low = np.array([params.thrust_min, -t_max, -t_max, -t_max])
+            high = np.array([params.thrust_max, t_max, t_max, t_max])
+        else:
+            low = np.full(self._n_rotors, self._w2_min)
+            high = np.full(self._n_rotors, self._w2_max)
+        self.action_space = gym.spaces.Box(low, high, dtype=np.float64)
+
+        self._work = np.empty((5, STATE_SIZE))
+        self._u_work = np.empty(CONTROL_SIZE)
+        self._virtual = mode is ActionMode.VIRTUAL
+        self._w2_cmd = np.empty(self._n_rotors)
+        self._w2_sat = np.empty(self._n_rotors)
+        self._states = np.empty((self._n_steps + 1, STATE_SIZE))
+        self._controls = np.empty((self._n_steps, CONTROL_SIZE))
+        self._mu_log = np.empty((self._n_steps + 1, self._n_rotors))
+        self._figure = None
+        self._begin_episode(x0, damage_profile)
+
+    # ------------------------------------------------------------------ episode control
+    def _begin_episode(self, x0: np.ndarray, profile: DamageProfile | None) -> None:
+        """Re-arm the damage (``profile`` for this episode, ``None`` for none) and rewind."""
+        self._manager.reset(profile=_NO_DAMAGE if profile is None else profile)
+        self._damage_on = profile is not None
+        self._damage_rows = self._damage_array()
+        self._healthy = True
+        self._states[0] = x0
+        self._mu_log[0] = 1.0
+        self._k = 0
+        self._ended: TerminationReason | None = None
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode; return ``(observation, info)``.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Seeds :attr:`np_random` (the bare env draws nothing; task envs do).
+        options : dict, optional
+            ``"damage_profile"``: a :class:`~quadsim.damage.DamageProfile` for this episode
+            (``None`` for none); ``"initial_state"``: a 12-element start state for this
+            episode. Other keys are refused.
+
+        Raises
+        ------
+        ValueError, TypeError
+            On unknown option keys or bad values (the env is left as it was).
+        """
+        options = {} if options is None else dict(options)
+        unknown = sorted(set(options) - {"damage_profile", "initial_state"})
+        if unknown:
+            raise ValueError(
+                f"options: unknown key(s) {unknown}; expected 'damage_profile', 'initial_state'"
+            )
+        x0 = self._x0
+        if "initial_state" in options:
+            x0 = as_finite_vector(options["initial_state"], "options['initial_state']", STATE_SIZE)
+            _check_not_gimbal_locked(x0, "options['initial_state']")
+        profile = self._profile
+        if "damage_profile" in options:
+            profile = options["damage_profile"]
+            if profile is not None and not isinstance(profile, DamageProfile):
+                raise TypeError(
+                    "options['damage_profile'] must be a DamageProfile or None, got "
+                    f"{type(profile).__name__}"
+                )
+        # The manager validates the profile (rotor ids) before it changes anything.
+        self._begin_episode(x0, profile)
+        super().reset(seed=seed)
+        return self._states[0].copy(), {"time": 0.0}
+
+    def inject_event(self, event: DamageEvent) -> None:
+        """Add a single-fire damage event to the current episode (cleared by :meth:`reset`).
+
+        An event whose trigger time has passed fires at the start of the next step.
+        """
+        self._manager.inject_event(event)
+        self._damage_on = True
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Advance one step of ``dt``; return ``(obs, reward, terminated, truncated, info)``.
+
+        Raises
+        ------
+        ValueError
+            If ``action`` does not have 4 finite entries (nothing changes: time, state,
+            damage and logs stay as they were).
+        """
+        command = np.asarray(action, dtype=np.float64)
+        if command.shape != (CONTROL_SIZE,):
+            command = as_finite_vector(action, "action", CONTROL_SIZE)
+        rotor_status = _kernels.command_to_rotors(
+            command, self._virtual, self._unmix, self._w2_min, self._w2_max, self._w2_cmd,
+            self._w2_sat,
+        )  # fmt: skip
+        if rotor_status == _kernels.STATUS_BAD_INPUT:
+            raise ValueError(f"action must be finite, got {command.tolist()!r}")
+        k = self._k
+        if self._ended is not None or k >= self._n_steps:
+            return self._frozen_step()
+        saturated = rotor_status == 1
+        t_prev = k * self._dt
+        t_next = (k + 1) * self._dt
+        info: dict[str, Any] = {"time": t_next}
+        manager = self._manager
+        fired: list[DamageEvent] = []
+        cuts: list[float] = []
+        if self._damage_on:
+            fired = manager.update(t_prev, t_prev, 0.0)
+            if fired:
+                self._on_fired(fired)
+            cuts = manager.next_event_times(t_prev, t_next)
+
+        x_prev = self._states[k]
+        out = self._states[k + 1]
+        if self._virtual and not saturated and self._healthy and not cuts:
+            status = _kernels.step_into(
+                self._states, self._controls, k, command, self._dt, self._param_array,
+                self._method_id, self._work,
+            )  # fmt: skip
+            u_eff = command.copy()
+            w2_eff = self._w2_cmd.copy()
+        else:
+            w2_eff = np.empty(self._n_rotors)
+            u_eff = np.empty(CONTROL_SIZE)
+            _kernels.effective_mix_into(
+                self._w2_sat, t_prev, self._mix, self._damage_rows, w2_eff, u_eff
+            )
+            self._controls[k] = u_eff
+            status, piece_fired = self._integrate_pieces(x_prev, out, t_prev, t_next, cuts)
+            fired += piece_fired
+        info["u_virtual_eff"] = u_eff
+        info["saturated"] = saturated
+        if self._damage_on:
+            t_last = manager.time
+            at_end = manager.update(t_next, t_last, t_next - t_last)
+            if at_end:
+                self._on_fired(at_end)
+                fired += at_end
+            mu_end = np.empty(self._n_rotors)
+            for i in range(self._n_rotors):
+                mu_end[i] = _kernels.effectiveness(self._damage_rows, i, t_next)
+            info["damage_state"] = mu_end
+            info["omega2_cmd"] = self._w2_cmd.copy()
+            info["omega2_eff"] = w2_eff
+            if fired:
+                info["damage_events_triggered"] = [event.name for event in fired]
+
+        terminated = status != _kernels.STATUS_OK
+        if terminated:
+            self._ended = _STATUS_REASONS[status]
+            info["termination"] = self._ended.value
+            obs = x_prev.copy()
+        else:
+            self._k = k + 1
+            self._mu_log[k + 1] = info["damage_state"] if self._damage_on else 1.0
+            obs = out.copy()
+        reward = 0.0
+        if self._reward_fn is not None:
+            reward = float(self._reward_fn(x_prev.copy(), command.copy(), obs.copy(), info))
+        truncated = not terminated and self._k >= self._n_steps
+        return obs, reward, terminated, truncated, info
+
+    def _on_fired(self, fired: list[DamageEvent]) -> None:
+        """Refresh the kernels' damage array after events fired, then call the callback."""
+        self._damage_rows = self._damage_array()
+        self._healthy = not self._damage_rows[4].any() and bool(np.all(self._damage_rows[0] == 1.0))
+        if self._callback is not None:
+            snapshot = self._manager.state
+            for event in fired:
+                self._callback(event, snapshot)
+
+    def _integrate_pieces(
+        self, x_prev: np.ndarray, out: np.ndarray, t_prev: float, t_next: float, cuts: list
+    ) -> tuple[int, list[DamageEvent]]:
+        """Integrate ``[t_prev, t_next]`` split at ``cuts``; fire the events at each cut."""
+        fired: list[DamageEvent] = []
+        manager = self._manager
+        x_a = x_prev
+        t_a = t_prev
+        status = _kernels.STATUS_OK
+        for t_b in cuts:
+            piece_out = np.empty(STATE_SIZE)
+            status = self._piece(x_a, piece_out, t_a, t_b)
+            if status != _kernels.STATUS_OK:
+                return status, fired
+            new = manager.update(t_b, t_a, t_b - t_a)
+            if new:
+                self._on_fired(new)
+                fired.extend(new)
+            x_a, t_a = piece_out, t_b
+        status = self._piece(x_a, out, t_a, t_next)
+        return status, fired
+
+    def _piece(self, x_a: np.ndarray, out: np.ndarray, t_a: float, t_b: float) -> int:
+        return _kernels.advance_rotor_piece(
+            x_a, self._w2_sat, t_a, t_b, self._param_array, self._mix, self._damage_rows,
+            self._method_id, out, self._work, self._u_work,
+        )  # fmt: skip
+
+    def _frozen_step(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """After the episode ended: the last state again, nothing advances."""
+        info: dict[str, Any] = {"time": self._k * self._dt, "episode_over": True}
+        terminated = self._ended is not None
+        if terminated:
+            info["termination"] = self._ended.value
+        return self._states[self._k].copy(), 0.0, terminated, not terminated, info
+
+    def _damage_array(self) -> np.ndarray:
+        mu_anchor, t_anchor, mu_floor, tau, decaying = self._manager.state.decay_arrays()
+        rows = np.empty((_kernels.DAMAGE_ROWS, self._n_rotors))
+        rows[0], rows[1], rows[2], rows[3], rows[4] = mu_anchor, t_anchor, mu_floor, tau, decaying
+        return rows
+
+    # ------------------------------------------------------------------ read-only views
+    @property
+    def dt(self) -> float:
+        """Step, s."""
+        return self._dt
+
+    @property
+    def time(self) -> float:
+        """Time of the current state, s (``step_count * dt``)."""
+        return self._k * self._dt
+
+    @property
+    def step_count(self) -> int:
+        """Steps taken this episode."""
+        return self._k
+
+    @property
+    def params(self) -> QuadrotorParameters:
+        """Vehicle parameters."""
+        return self._params
+
+    @property
+    def allocator(self) -> XConfigAllocator:
+        """The rotor mixer."""
+        return self._allocator
+
+    @property
+    def omega_bounds(self) -> tuple[float, float]:
+        """``(omega_min, omega_max)``, rad/s."""
+        return self._omega_bounds
+
+    @property
+    def state(self) -> np.ndarray:
+        """Current state, (12,) copy."""
+        return self._states[self._k].copy()
+
+    @property
+    def state_history(self) -> np.ndarray:
+        """States of this episode, (step_count + 1, 12) copy."""
+        return self._states[: self._k + 1].copy()
+
+    @property
+    def control_history(self) -> np.ndarray:
+        """Virtual controls delivered at the start of each step, (step_count, 4) copy."""
+        return self._controls[: self._k].copy()
+
+    @property
+    def mu_history(self) -> np.ndarray:
+        """Rotor effectiveness at each state time, (step_count + 1, n_rotors) copy."""
+        return self._mu_log[: self._k + 1].copy()
+
+    @property
+    def damage_state(self) -> RotorDamageState:
+        """Read-only snapshot of the rotor damage state."""
+        return self._manager.state
+
+    @property
+    def damage_log(self) -> tuple[DamageLogEntry, ...]:
+        """Damage events fired this episode: (time, rotor_id, label, event)."""
+        return self._manager.event_log
+
+    # ------------------------------------------------------------------ rendering
+    def render(self) -> np.ndarray | None:
+        """Draw the vehicle (``rgb_array``: return the frame; ``human``: show it)."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called with render_mode=None; pass render_mode to the env")
+            return None
+        from quadsim.envs.rendering import draw_vehicle_frame
+
+        frame, self._figure = draw_vehicle_frame(
+            self._states[self._k], self._allocator, self._mu_log[self._k], self.time,
+            figure=self._figure, show=self.render_mode == "human",
+        )  # fmt: skip
+        return frame if self.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        """Release the figure used for rendering."""
+        if self._figure is not None:
+            from quadsim.envs.rendering import close_figure
+
+            close_figure(self._figure)
+            self._figure = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_figure"] = None
+        return state
+
+
+def _check_not_gimbal_locked(x0: np.ndarray, name: str) -> None:
+    theta = x0[STATE_INDEX["theta"]]
+    if abs(np.cos(theta)) < GIMBAL_LOCK_COS_THRESHOLD:
+        raise ValueError(
+            f"{name}: theta={theta!r} rad is at the Euler gimbal lock "
+            f"(|cos(theta)| < {GIMBAL_LOCK_COS_THRESHOLD})"
+        )

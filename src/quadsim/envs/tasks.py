@@ -1,0 +1,318 @@
+"""Task environments for learning: hover at a setpoint, and recovery from a random rotor fault.
+
+Both wrap a :class:`~quadsim.envs.NonlinearQuadrotorEnv` (virtual action mode) and add
+normalised actions, a bounded observation, a reward made of named terms, and a safe set.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from quadsim._validation import check_positive
+from quadsim.damage.events import MotorEfficiencyDecay, RotorDamageEvent, RotorLossEvent
+from quadsim.damage.profile import DamageProfile
+from quadsim.envs.quadrotor import NonlinearQuadrotorEnv, TerminationReason
+from quadsim.params import QuadrotorParameters
+from quadsim.state import STATE_INDEX, STATE_SIZE
+
+__all__ = [
+    "TASK_OBSERVATION_NAMES",
+    "QuadrotorFaultRecoveryEnv",
+    "QuadrotorHoverEnv",
+    "RewardWeights",
+    "SafeSet",
+]
+
+TASK_OBSERVATION_NAMES: tuple[str, ...] = (
+    "dx_e", "dy_e", "dz_e", "u_b", "v_b", "w_b", "phi", "theta", "sin_psi", "cos_psi",
+    "p", "q", "r",
+)  # fmt: skip
+"""Entries of a task observation: position error to the target (NED), body velocity, roll,
+pitch, sine and cosine of yaw, body rates."""
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights of the reward terms (all >= 0); see the env cards."""
+
+    alive: float = 1.0
+    position: float = 1.0
+    attitude: float = 0.5
+    rates: float = 0.05
+    action: float = 0.01
+    termination: float = 100.0
+
+
+@dataclass(frozen=True)
+class SafeSet:
+    """Bounds whose violation terminates a task episode.
+
+    Parameters
+    ----------
+    position : float
+        Largest position error per NED axis, m.
+    speed : float
+        Largest body-velocity component, m/s.
+    tilt : float
+        Largest ``|phi|`` and ``|theta|``, rad (below pi/2, away from the Euler singularity).
+    rate : float
+        Largest body rate component, rad/s.
+    """
+
+    position: float = 5.0
+    speed: float = 15.0
+    tilt: float = 1.4
+    rate: float = 30.0
+
+    def __post_init__(self) -> None:
+        for name in ("position", "speed", "tilt", "rate"):
+            check_positive(getattr(self, name), f"safe_set.{name}")
+        if self.tilt >= np.pi / 2:
+            raise ValueError(f"safe_set.tilt must be < pi/2, got {self.tilt!r}")
+
+    def observation_bounds(self) -> np.ndarray:
+        """Upper bounds of the 13 task observations (the lower ones are their negatives)."""
+        return np.array(
+            [self.position] * 3 + [self.speed] * 3 + [self.tilt] * 2 + [1.0, 1.0] + [self.rate] * 3,
+            dtype=np.float32,
+        )
+
+
+class _TaskEnv(gym.Env):
+    """Common machinery of the task environments (see the subclasses' env cards)."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
+
+    def __init__(
+        self,
+        *,
+        target: Any = (0.0, 0.0, -5.0),
+        episode_steps: int = 500,
+        dt: float = 0.01,
+        params: QuadrotorParameters | None = None,
+        torque_scale: Any = (1.0, 1.0, 0.2),
+        weights: RewardWeights | None = None,
+        safe_set: SafeSet | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        self._params = params if params is not None else QuadrotorParameters()
+        self._target = np.asarray(target, dtype=np.float64).reshape(3).copy()
+        if not np.isfinite(self._target).all():
+            raise ValueError(f"target must be 3 finite NED coordinates, got {target!r}")
+        scale = np.asarray(torque_scale, dtype=np.float64)
+        if scale.shape != (3,) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
+            raise ValueError(f"torque_scale must be 3 positive N*m values, got {torque_scale!r}")
+        self._torque_scale = scale
+        self._weights = weights if weights is not None else RewardWeights()
+        self._safe = safe_set if safe_set is not None else SafeSet()
+        start = np.zeros(STATE_SIZE)
+        start[0:3] = self._target
+        self._sim = NonlinearQuadrotorEnv(
+            start, episode_steps, dt=dt, params=self._params, render_mode=render_mode
+        )
+        self.render_mode = render_mode
+        bound = self._safe.observation_bounds()
+        self.observation_space = gym.spaces.Box(-bound, bound, dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
+        hover = self._params.hover_thrust
+        self._thrust_span = min(hover - self._params.thrust_min, self._params.thrust_max - hover)
+
+    # ------------------------------------------------------------------ mapping
+    def action_to_virtual(self, action: Any) -> np.ndarray:
+        """Map a normalised action in [-1, 1]^4 to ``[T, tau_x, tau_y, tau_z]`` (N, N*m).
+
+        ``T = hover_thrust + a_0 * span`` with ``span = min(hover - thrust_min, thrust_max -
+        hover)``; ``tau_i = a_i * torque_scale_i``. Actions outside [-1, 1] are clipped.
+        """
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(4), -1.0, 1.0)
+        return np.array(
+            [self._params.hover_thrust + a[0] * self._thrust_span, *(a[1:] * self._torque_scale)]
+        )
+
+    def _observe(self, state: np.ndarray) -> np.ndarray:
+        psi = state[STATE_INDEX["psi"]]
+        raw = np.concatenate(
+            [state[0:3] - self._target, state[3:8], [np.sin(psi), np.cos(psi)], state[9:12]]
+        )
+        high = self.observation_space.high
+        return np.clip(raw, -high, high).astype(np.float32)
+
+    def _outside_safe_set(self, state: np.ndarray) -> bool:
+        s = self._safe
+        return bool(
+            np.any(np.abs(state[0:3] - self._target) > s.position)
+            or np.any(np.abs(state[3:6]) > s.speed)
+            or np.any(np.abs(state[6:8]) > s.tilt)
+            or np.any(np.abs(state[9:12]) > s.rate)
+        )
+
+    # ------------------------------------------------------------------ episode
+    def _start_state(self) -> np.ndarray:
+        rng = self.np_random
+        x0 = np.zeros(STATE_SIZE)
+        x0[0:3] = self._target + rng.uniform(-1.0, 1.0, 3)
+        x0[3:6] = rng.uniform(-0.5, 0.5, 3)
+        x0[6:8] = rng.uniform(-0.2, 0.2, 2)
+        x0[8] = rng.uniform(-np.pi, np.pi)
+        x0[9:12] = rng.uniform(-0.5, 0.5, 3)
+        return x0
+
+    def _episode_profile(self) -> DamageProfile | None:
+        return None
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode from a start state drawn from :attr:`np_random`."""
+        if options:
+            raise ValueError(f"options: this task env takes none, got keys {sorted(options)}")
+        super().reset(seed=seed)
+        x0 = self._start_state()
+        profile = self._episode_profile()
+        state, info = self._sim.reset(options={"initial_state": x0, "damage_profile": profile})
+        info.update(self._episode_info())
+        return self._observe(state), info
+
+    def _episode_info(self) -> dict[str, Any]:
+        return {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Advance one step; the reward is the sum of ``info["reward_terms"]``."""
+        a = np.asarray(action, dtype=np.float64)
+        if a.size != 4 or not np.isfinite(a).all():
+            raise ValueError(f"action must be 4 finite numbers in [-1, 1], got {action!r}")
+        state, _, terminated, truncated, info = self._sim.step(self.action_to_virtual(a))
+        if not terminated and self._outside_safe_set(state):
+            terminated = True
+            truncated = False
+            info["termination"] = TerminationReason.LEFT_SAFE_BOX.value
+        w = self._weights
+        error = state[0:3] - self._target
+        a_clip = np.clip(a.reshape(4), -1.0, 1.0)
+        terms = {
+            "alive": w.alive,
+            "position": -w.position * float(np.linalg.norm(error)),
+            "attitude": -w.attitude * float(state[6] ** 2 + state[7] ** 2),
+            "rates": -w.rates * float(np.dot(state[9:12], state[9:12])),
+            "action": -w.action * float(np.dot(a_clip, a_clip)),
+            "termination": -w.termination if terminated else 0.0,
+        }
+        info["reward_terms"] = terms
+        info["position_error"] = float(np.linalg.norm(error))
+        reward = sum(terms.values())
+        return self._observe(state), reward, terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """Draw the vehicle (see :meth:`NonlinearQuadrotorEnv.render`)."""
+        return self._sim.render()
+
+    def close(self) -> None:
+        """Release rendering resources."""
+        self._sim.close()
+
+    @property
+    def sim(self) -> NonlinearQuadrotorEnv:
+        """The underlying physics environment."""
+        return self._sim
+
+
+class QuadrotorHoverEnv(_TaskEnv):
+    r"""Hover at a setpoint from a randomised start (``QuadrotorHover-v0``).
+
+    **Env card**
+
+    ============  ==============================================================================
+    Observation   ``Box(-b, b, (13,), float32)``: position error to the target (NED, m, 3), body
+                  velocity (m/s, 3), roll and pitch (rad), sin and cos of yaw, body rates
+                  (rad/s, 3). ``b`` is the safe set's bound of each entry; values are clipped
+                  to it (the episode terminates when one is exceeded).
+    Action        ``Box(-1, 1, (4,), float32)``: ``T = hover + a0 * span`` (span = min(hover -
+                  thrust_min, thrust_max - hover), 14.7 N by default), ``tau = a[1:] *
+                  torque_scale`` (1.0, 1.0, 0.2 N*m by default). Delivered through the rotors,
+                  saturated at their limits.
+    Reward        sum of ``info["reward_terms"]``: ``alive`` (+1), ``position`` (-|e|, m),
+                  ``attitude`` (-0.5 (phi^2 + theta^2)), ``rates`` (-0.05 |omega|^2),
+                  ``action`` (-0.01 |a|^2), ``termination`` (-100 on the terminating step).
+    Start state   target + U(-1, 1) m per axis; velocity U(-0.5, 0.5) m/s; roll, pitch
+                  U(-0.2, 0.2) rad; yaw U(-pi, pi); rates U(-0.5, 0.5) rad/s; all from
+                  ``np_random`` (seeded by ``reset(seed=...)``).
+    Termination   leaving the safe set (|e| > 5 m on an axis, speed component > 15 m/s, tilt >
+                  1.4 rad, rate > 30 rad/s), or the physics env's gimbal-lock / non-finite
+                  reasons; ``info["termination"]`` says which.
+    Truncation    after ``episode_steps`` (500 = 5 s at dt 0.01).
+    Arguments     ``target`` (NED, m), ``episode_steps``, ``dt``, ``params``,
+                  ``torque_scale``, ``weights`` (:class:`RewardWeights`), ``safe_set``
+                  (:class:`SafeSet`), ``render_mode``.
+    Versions      v0: first release.
+    ============  ==============================================================================
+    """
+
+
+class QuadrotorFaultRecoveryEnv(_TaskEnv):
+    r"""Hold a setpoint through a random rotor fault (``QuadrotorFaultRecovery-v0``).
+
+    **Env card**: as :class:`QuadrotorHoverEnv` (observation, action, reward, safe set,
+    truncation), with these differences.
+
+    ============  ==============================================================================
+    Start state   near the target: position U(-0.2, 0.2) m per axis, velocity and rates
+                  U(-0.1, 0.1), roll and pitch U(-0.05, 0.05) rad, yaw U(-pi, pi).
+    Fault         one per episode, drawn from ``np_random``: rotor U{0..3}, time U(0.5, 2.0)
+                  s, kind ``partial`` (``RotorDamageEvent``, mu U(0.5, 0.9)) or ``wear``
+                  (``MotorEfficiencyDecay``, tau U(1, 4) s, floor U(0.4, 0.8)), and with
+                  ``include_complete_loss=True`` also ``loss`` (``RotorLossEvent``). The fault
+                  is not in the observation; ``reset``'s info has it under ``"fault"``, and each
+                  step's info has the rotor effectiveness under ``"damage_state"``.
+    Arguments     as QuadrotorHoverEnv, plus ``include_complete_loss`` (default False).
+    Versions      v0: first release.
+    ============  ==============================================================================
+    """
+
+    _KINDS = ("partial", "wear")
+
+    def __init__(self, *, include_complete_loss: bool = False, **kwargs: Any) -> None:
+        if not isinstance(include_complete_loss, bool):
+            raise TypeError(
+                f"include_complete_loss must be a bool, got {type(include_complete_loss).__name__}"
+            )
+        super().__init__(**kwargs)
+        self._kinds = (*self._KINDS, "loss") if include_complete_loss else self._KINDS
+        self._fault: dict[str, Any] = {}
+
+    def _start_state(self) -> np.ndarray:
+        rng = self.np_random
+        x0 = np.zeros(STATE_SIZE)
+        x0[0:3] = self._target + rng.uniform(-0.2, 0.2, 3)
+        x0[3:6] = rng.uniform(-0.1, 0.1, 3)
+        x0[6:8] = rng.uniform(-0.05, 0.05, 2)
+        x0[8] = rng.uniform(-np.pi, np.pi)
+        x0[9:12] = rng.uniform(-0.1, 0.1, 3)
+        return x0
+
+    def _episode_profile(self) -> DamageProfile:
+        rng = self.np_random
+        kind = self._kinds[int(rng.integers(len(self._kinds)))]
+        rotor = int(rng.integers(4))
+        time = float(rng.uniform(0.5, 2.0))
+        label = f"m{rotor + 1}_{kind}"
+        if kind == "partial":
+            mu = float(rng.uniform(0.5, 0.9))
+            event = RotorDamageEvent(time, rotor, label=label, mu=mu)
+            self._fault = {"kind": kind, "rotor_id": rotor, "time": time, "mu": mu}
+        elif kind == "wear":
+            tau = float(rng.uniform(1.0, 4.0))
+            floor = float(rng.uniform(0.4, 0.8))
+            event = MotorEfficiencyDecay(time, rotor, label=label, tau=tau, mu_floor=floor)
+            self._fault = {"kind": kind, "rotor_id": rotor, "time": time, "tau": tau,
+                           "mu_floor": floor}  # fmt: skip
+        else:
+            event = RotorLossEvent(time, rotor, label=label)
+            self._fault = {"kind": kind, "rotor_id": rotor, "time": time}
+        return DamageProfile([event])
+
+    def _episode_info(self) -> dict[str, Any]:
+        return {"fault": dict(self._fault)}
