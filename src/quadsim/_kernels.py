@@ -193,12 +193,19 @@ def _advance(x, u, dt, p, method, out, work):
 
 
 @njit(cache=True, nogil=True)
-def check_state(x):
-    """Status of a state: OK, GIMBAL_LOCK (``|cos(theta)|`` below threshold) or NON_FINITE."""
+def check_step(x_start, x_end):
+    """Status of a step from ``x_start`` to ``x_end``.
+
+    ``STATUS_NON_FINITE`` if ``x_end`` has a NaN or inf; ``STATUS_GIMBAL_LOCK`` if
+    ``|cos(theta)|`` at the end is below :data:`GIMBAL_LOCK_COS_THRESHOLD`, or if ``cos(theta)``
+    changed sign over the step (theta went through +-90 degrees, where the Euler kinematics are
+    singular and the step's result is meaningless); else ``STATUS_OK``.
+    """
     for i in range(_N_STATE):
-        if not np.isfinite(x[i]):
+        if not np.isfinite(x_end[i]):
             return STATUS_NON_FINITE
-    if abs(sincos(x[7])[1]) < GIMBAL_LOCK_COS_THRESHOLD:
+    c_end = sincos(x_end[7])[1]
+    if abs(c_end) < GIMBAL_LOCK_COS_THRESHOLD or c_end * sincos(x_start[7])[1] <= 0.0:
         return STATUS_GIMBAL_LOCK
     return STATUS_OK
 
@@ -216,7 +223,7 @@ def step_into(states, controls, k, u, dt, p, method, work):
         controls[k, i] = u[i]
     out = states[k + 1]
     _advance(states[k], controls[k], dt, p, method, out, work)
-    return check_state(out)
+    return check_step(states[k], out)
 
 
 @register_jitable
@@ -306,7 +313,7 @@ def advance_rotor_piece(x, omega_sq, t_a, t_b, p, mix, d, method, out, work, u):
         _rotor_rhs_into(x, omega_sq, t_a, p, mix, d, k1, u)
         for i in range(_N_STATE):
             out[i] = x[i] + h * k1[i]
-        return check_state(out)
+        return check_step(x, out)
     k2 = work[1]
     k3 = work[2]
     k4 = work[3]
@@ -325,4 +332,4 @@ def advance_rotor_piece(x, omega_sq, t_a, t_b, p, mix, d, method, out, work, u):
     sixth = h / 6.0
     for i in range(_N_STATE):
         out[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    return check_state(out)
+    return check_step(x, out)

@@ -114,10 +114,11 @@ class NonlinearQuadrotor(ModelBase):
     states (N+1, 12) including ``x0``, the controls (N, 4) and the times (N+1,); it grows by
     doubling (amortised O(1) append) and costs 16 float64 per step.
 
-    A step whose result has ``|cos(theta)| < GIMBAL_LOCK_COS_THRESHOLD`` raises
-    :class:`~quadsim.errors.GimbalLockError`; one with a non-finite result raises
-    :class:`~quadsim.errors.NonFiniteStateError`. Either way the step is not taken: state,
-    time and history stay as they were.
+    A step that ends with ``|cos(theta)| < GIMBAL_LOCK_COS_THRESHOLD``, or through which
+    ``cos(theta)`` changes sign (theta crossing +-90 degrees, where the Euler kinematics are
+    singular), raises :class:`~quadsim.errors.GimbalLockError`; one with a non-finite result
+    raises :class:`~quadsim.errors.NonFiniteStateError`. Either way the step is not taken:
+    state, time and history stay as they were.
     """
 
     def __init__(
@@ -219,10 +220,11 @@ class NonlinearQuadrotor(ModelBase):
         if status == _kernels.STATUS_GIMBAL_LOCK:
             theta = self._states[self._k + 1, STATE_INDEX["theta"]]
             raise GimbalLockError(
-                f"gimbal lock at t={t_end:.6g} s: theta={theta:.9g} rad gives "
-                f"|cos(theta)| < {GIMBAL_LOCK_COS_THRESHOLD}; the ZYX Euler kinematics are "
-                "singular there. Use a quaternion attitude model for manoeuvres through the "
-                "vertical. The step was not taken."
+                f"gimbal lock in the step to t={t_end:.6g} s: theta reaches {theta:.9g} rad, at "
+                f"or through +-90 degrees (|cos(theta)| < {GIMBAL_LOCK_COS_THRESHOLD} or a sign "
+                "change of cos(theta)), where the ZYX Euler kinematics are singular. Use a "
+                "quaternion attitude model for manoeuvres through the vertical. The step was "
+                "not taken."
             )
         raise NonFiniteStateError(
             f"the step to t={t_end:.6g} s produced a non-finite state with u={u_arr.tolist()!r}; "
