@@ -334,8 +334,9 @@ class NonlinearQuadrotorEnv(gym.Env):
             If ``action`` does not have 4 finite entries (nothing changes: time, state,
             damage and logs stay as they were).
         """
-        command = np.asarray(action, dtype=np.float64)
-        if command.shape != (CONTROL_SIZE,):
+        if isinstance(action, np.ndarray) and action.shape == (CONTROL_SIZE,):
+            command = action.astype(np.float64, copy=False)
+        else:
             command = as_finite_vector(action, "action", CONTROL_SIZE)
         rotor_status = _kernels.command_to_rotors(
             command, self._virtual, self._unmix, self._w2_min, self._w2_max, self._w2_cmd,

@@ -12,7 +12,7 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from quadsim._validation import check_positive
+from quadsim._validation import as_finite_vector, check_nonnegative, check_positive
 from quadsim.damage.events import MotorEfficiencyDecay, RotorDamageEvent, RotorLossEvent
 from quadsim.damage.profile import DamageProfile
 from quadsim.envs.quadrotor import NonlinearQuadrotorEnv, TerminationReason
@@ -46,6 +46,12 @@ class RewardWeights:
     action: float = 0.01
     termination: float = 100.0
 
+    def __post_init__(self) -> None:
+        for name in ("alive", "position", "attitude", "rates", "action", "termination"):
+            object.__setattr__(
+                self, name, check_nonnegative(getattr(self, name), f"weights.{name}")
+            )
+
 
 @dataclass(frozen=True)
 class SafeSet:
@@ -70,7 +76,7 @@ class SafeSet:
 
     def __post_init__(self) -> None:
         for name in ("position", "speed", "tilt", "rate"):
-            check_positive(getattr(self, name), f"safe_set.{name}")
+            object.__setattr__(self, name, check_positive(getattr(self, name), f"safe_set.{name}"))
         if self.tilt >= np.pi / 2:
             raise ValueError(f"safe_set.tilt must be < pi/2, got {self.tilt!r}")
 
@@ -80,6 +86,14 @@ class SafeSet:
             [self.position] * 3 + [self.speed] * 3 + [self.tilt] * 2 + [1.0, 1.0] + [self.rate] * 3,
             dtype=np.float32,
         )
+
+
+def _instance_or_default(value: Any, cls: type, name: str) -> Any:
+    if value is None:
+        return cls()
+    if not isinstance(value, cls):
+        raise TypeError(f"{name} must be a {cls.__name__} or None, got {value!r}")
+    return value
 
 
 class _TaskEnv(gym.Env):
@@ -100,15 +114,13 @@ class _TaskEnv(gym.Env):
         render_mode: str | None = None,
     ) -> None:
         self._params = params if params is not None else QuadrotorParameters()
-        self._target = np.asarray(target, dtype=np.float64).reshape(3).copy()
-        if not np.isfinite(self._target).all():
-            raise ValueError(f"target must be 3 finite NED coordinates, got {target!r}")
+        self._target = as_finite_vector(target, "target", 3)
         scale = np.asarray(torque_scale, dtype=np.float64)
         if scale.shape != (3,) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
             raise ValueError(f"torque_scale must be 3 positive N*m values, got {torque_scale!r}")
         self._torque_scale = scale
-        self._weights = weights if weights is not None else RewardWeights()
-        self._safe = safe_set if safe_set is not None else SafeSet()
+        self._weights = _instance_or_default(weights, RewardWeights, "weights")
+        self._safe = _instance_or_default(safe_set, SafeSet, "safe_set")
         start = np.zeros(STATE_SIZE)
         start[0:3] = self._target
         self._sim = NonlinearQuadrotorEnv(

@@ -1,0 +1,108 @@
+"""Task envs: seeded determinism, reward = sum of its terms, safe-set termination, faults."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from quadsim.envs import QuadrotorFaultRecoveryEnv, QuadrotorHoverEnv, SafeSet
+
+
+def _rollout(env, seed, steps=200):
+    obs, info = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    trace = [obs]
+    for _ in range(steps):
+        obs, reward, term, trunc, info = env.step(rng.uniform(-0.3, 0.3, 4).astype(np.float32))
+        trace.append(obs)
+        terms = info["reward_terms"]
+        assert reward == sum(terms.values())
+        if term or trunc:
+            break
+    return np.array(trace), info
+
+
+@pytest.mark.parametrize("env_id", ["QuadrotorHover-v0", "QuadrotorFaultRecovery-v0"])
+def test_same_seed_same_trajectory_bit_for_bit(env_id):
+    a, _ = _rollout(gym.make(env_id), seed=11)
+    b, _ = _rollout(gym.make(env_id), seed=11)
+    c, _ = _rollout(gym.make(env_id), seed=12)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a[0], c[0])
+
+
+def test_hover_reward_terms_at_the_target():
+    env = QuadrotorHoverEnv()
+    env.reset(seed=0)
+    env.sim.reset(options={"initial_state": np.r_[0, 0, -5.0, np.zeros(9)]})
+    _, reward, term, _, info = env.step(np.zeros(4, dtype=np.float32))
+    assert not term
+    assert info["reward_terms"]["alive"] == 1.0
+    assert info["reward_terms"]["termination"] == 0.0
+    assert reward == pytest.approx(1.0, abs=1e-12)  # at rest on the target, zero action
+
+
+def test_leaving_the_safe_box_terminates_with_the_penalty():
+    env = QuadrotorHoverEnv(safe_set=SafeSet(position=0.5))
+    env.reset(seed=1)
+    for _ in range(500):
+        obs, _reward, term, _trunc, info = env.step(np.array([1.0, 0, 0, 0], dtype=np.float32))
+        if term:
+            break
+    assert term and info["termination"] == "left_safe_box"
+    assert info["reward_terms"]["termination"] == -100.0
+    assert env.observation_space.contains(obs)
+
+
+def test_fault_recovery_draws_its_fault_from_the_seed():
+    env = QuadrotorFaultRecoveryEnv(include_complete_loss=True)
+    faults = set()
+    for seed in range(30):
+        _, info = env.reset(seed=seed)
+        fault = info["fault"]
+        assert 0 <= fault["rotor_id"] < 4 and 0.5 <= fault["time"] <= 2.0
+        faults.add(fault["kind"])
+    assert faults == {"partial", "wear", "loss"}
+    _, info_a = env.reset(seed=5)
+    _, info_b = env.reset(seed=5)
+    assert info_a["fault"] == info_b["fault"]
+
+
+def test_fault_recovery_applies_the_drawn_fault():
+    env = QuadrotorFaultRecoveryEnv()
+    _, info = env.reset(seed=4)
+    fault = info["fault"]
+    for _ in range(round(fault["time"] / 0.01) + 1):
+        _, _, term, _, step_info = env.step(np.zeros(4, dtype=np.float32))
+        if term:
+            break
+    mu = step_info["damage_state"]
+    assert mu[fault["rotor_id"]] < 1.0
+    assert np.all(np.delete(mu, fault["rotor_id"]) == 1.0)
+
+
+def test_action_mapping_is_documented_affine_map():
+    env = QuadrotorHoverEnv()
+    hover = env.sim.params.hover_thrust
+    np.testing.assert_allclose(env.action_to_virtual([0, 0, 0, 0]), [hover, 0, 0, 0])
+    np.testing.assert_allclose(env.action_to_virtual([1, 1, -1, 1]), [2 * hover, 1.0, -1.0, 0.2])
+    np.testing.assert_allclose(env.action_to_virtual([5, 0, 0, 0]), [2 * hover, 0, 0, 0])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"target": (0, 0)}, "target"),
+        ({"torque_scale": (1, 1, -1)}, "torque_scale"),
+        ({"safe_set": SafeSet}, "safe_set"),
+    ],
+)
+def test_task_arguments_are_validated(kwargs, name):
+    with pytest.raises((ValueError, TypeError), match=name):
+        QuadrotorHoverEnv(**kwargs)
+
+
+def test_bad_task_action_raises():
+    env = QuadrotorHoverEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step([np.nan, 0, 0, 0])
