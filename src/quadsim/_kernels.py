@@ -21,6 +21,7 @@ from numba import njit
 from numba.extending import register_jitable
 
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD, euler6dof_rhs_trig
+from quadsim.dynamics.rotor_effectiveness import decayed_effectiveness
 
 __all__ = [
     "DAMAGE_ROWS",
@@ -33,7 +34,6 @@ __all__ = [
     "STATUS_OK",
     "advance_rotor_piece",
     "command_to_rotors",
-    "decayed_effectiveness",
     "effective_mix_into",
     "effectiveness",
     "rhs_into",
@@ -224,16 +224,6 @@ def step_into(states, controls, k, u, dt, p, method, work):
     out = states[k + 1]
     _advance(states[k], controls[k], dt, p, method, out, work)
     return check_step(states[k], out)
-
-
-@register_jitable
-def decayed_effectiveness(mu_anchor, t_anchor, mu_floor, tau, t):
-    """Effectiveness of a decaying rotor at time ``t`` (s): the exact exponential.
-
-    ``mu(t) = mu_floor + (mu_anchor - mu_floor) * exp(-(t - t_anchor) / tau)``, the solution of
-    ``mu' = -(mu - mu_floor) / tau`` through ``mu(t_anchor) = mu_anchor``. Floats or arrays.
-    """
-    return mu_floor + (mu_anchor - mu_floor) * np.exp(-(t - t_anchor) / tau)
 
 
 @njit(cache=True, nogil=True)

@@ -25,6 +25,7 @@ from quadsim._validation import (
     check_unit_interval,
 )
 from quadsim.allocation import XConfigAllocator
+from quadsim.dynamics.rotor_effectiveness import decayed_effectiveness
 
 __all__ = ["RotorDamageState"]
 
@@ -114,8 +115,8 @@ class RotorDamageState:
         if isinstance(t, float) and math.isfinite(t):
             if not self._any_decaying:
                 return self._mu_anchor.copy()
-            return self._mu_floor + (self._mu_anchor - self._mu_floor) * np.exp(
-                (self._t_anchor - t) / self._tau
+            return decayed_effectiveness(
+                self._mu_anchor, self._t_anchor, self._mu_floor, self._tau, t
             )
         if np.ndim(t) == 0:
             return self.mu_at(check_finite_real(t, "t"))
@@ -125,8 +126,9 @@ class RotorDamageState:
             raise TypeError(f"t must be a real number or array, got {type(t).__name__}") from exc
         if not np.isfinite(times).all():
             raise ValueError(f"t must be finite, got non-finite entries in shape {times.shape}")
-        elapsed = times[..., None] - self._t_anchor
-        return self._mu_floor + (self._mu_anchor - self._mu_floor) * np.exp(-elapsed / self._tau)
+        return decayed_effectiveness(
+            self._mu_anchor, self._t_anchor, self._mu_floor, self._tau, times[..., None]
+        )
 
     def decay_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Return the closed-form parameters for compiled kernels, as copies.
@@ -211,8 +213,10 @@ class RotorDamageState:
         i = check_index(rotor_id, "rotor_id", self._n_rotors, "n_rotors")
         time_constant = check_positive(tau, "tau")
         floor = check_unit_interval(mu_floor, "mu_floor")
-        mu_now = self._mu_floor[i] + (self._mu_anchor[i] - self._mu_floor[i]) * math.exp(
-            (self._t_anchor[i] - self._time) / self._tau[i]
+        mu_now = float(
+            decayed_effectiveness(
+                self._mu_anchor[i], self._t_anchor[i], self._mu_floor[i], self._tau[i], self._time
+            )
         )
         self._mu_anchor[i] = mu_now
         self._t_anchor[i] = self._time
