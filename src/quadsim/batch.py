@@ -1,0 +1,357 @@
+"""``BatchQuadrotor``: N vehicles of the spec's 6-DoF model stepped together by a compiled kernel.
+
+The class is a thin stateful shell, like :class:`quadsim.NonlinearQuadrotor`: it validates
+input, owns the states and the per-vehicle status, and calls :mod:`quadsim._batch_kernels`,
+which compiles the one set of equations in :mod:`quadsim.dynamics.euler6dof` and agrees bit for
+bit with the single-vehicle kernel (see ``docs/batch.md``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from enum import IntEnum
+from typing import Any
+
+import numpy as np
+
+from quadsim import _batch_kernels, _kernels
+from quadsim._validation import (
+    as_real_array,
+    check_choice,
+    check_finite_real,
+    check_nonnegative_int,
+    check_positive,
+)
+from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
+from quadsim.integrators import Integrator
+from quadsim.params import QuadrotorParameters
+from quadsim.state import CONTROL_SIZE, STATE_INDEX, STATE_SIZE
+
+__all__ = ["BatchQuadrotor", "VehicleStatus"]
+
+_METHOD_IDS = {Integrator.EULER: _kernels.METHOD_EULER, Integrator.RK4: _kernels.METHOD_RK4}
+_PARALLEL_MIN_WORK = 16_384
+"""Vehicle-steps per call from which the kernel spreads chunks over threads (below it, thread
+start-up costs more than it saves). Both kernels give identical results."""
+
+
+class VehicleStatus(IntEnum):
+    """Why a vehicle of a :class:`BatchQuadrotor` stopped, or that it did not.
+
+    Members
+    -------
+    OK
+        The vehicle is being integrated.
+    GIMBAL_LOCK
+        A step would have ended with ``|cos(theta)| < GIMBAL_LOCK_COS_THRESHOLD``, or taken
+        ``cos(theta)`` through zero (theta through +-90 degrees): the ZYX Euler kinematics are
+        singular there.
+    NON_FINITE
+        A step would have ended with a NaN or infinite state entry.
+
+    A vehicle that is not ``OK`` is frozen at its last good state until
+    :meth:`BatchQuadrotor.reset`.
+    """
+
+    OK = _kernels.STATUS_OK
+    GIMBAL_LOCK = _kernels.STATUS_GIMBAL_LOCK
+    NON_FINITE = _kernels.STATUS_NON_FINITE
+
+
+def _parameter_table(params: Any, n_vehicles: int) -> tuple[np.ndarray, Any]:
+    """Kernel parameter rows, (1, 8) shared or (N, 8), and the value to keep for ``params``."""
+    if params is None:
+        params = QuadrotorParameters()
+    if isinstance(params, QuadrotorParameters):
+        return params.as_array()[np.newaxis], params
+    if isinstance(params, str | bytes) or not isinstance(params, Sequence):
+        raise TypeError(
+            "params must be a QuadrotorParameters or a sequence of n_vehicles of them, "
+            f"got {type(params).__name__}"
+        )
+    if len(params) != n_vehicles:
+        raise ValueError(
+            f"params must hold one QuadrotorParameters per vehicle (n_vehicles={n_vehicles}), "
+            f"got {len(params)}"
+        )
+    for i, item in enumerate(params):
+        if not isinstance(item, QuadrotorParameters):
+            raise TypeError(f"params[{i}] must be a QuadrotorParameters, got {type(item).__name__}")
+    return np.array([item.as_array() for item in params]), tuple(params)
+
+
+def _nonfinite_rows(arr: np.ndarray) -> np.ndarray:
+    """Return the vehicle indices (second to last axis) of rows with a non-finite entry."""
+    bad = ~np.isfinite(arr).all(axis=-1)
+    if bad.ndim > 1:
+        bad = bad.any(axis=tuple(range(bad.ndim - 1)))
+    return np.flatnonzero(bad)
+
+
+class BatchQuadrotor:
+    """N independent 6-DoF quadrotors (the :class:`~quadsim.NonlinearQuadrotor` model) in lockstep.
+
+    Action of each vehicle: ``[T, tau_x, tau_y, tau_z]``, collective thrust (N, along body -z)
+    and body-frame torques (N*m), held constant over each step.
+
+    Parameters
+    ----------
+    n_vehicles : int
+        Number of vehicles N (>= 1).
+    x0 : array_like
+        Initial states, (N, 12), or one (12,) state for every vehicle; finite, in the layout of
+        :data:`quadsim.state.STATE_NAMES` (NED position m, body velocity m/s, ZYX Euler angles
+        rad, body rates rad/s). Copied.
+    dt : float
+        Step size, s (> 0).
+    integrator : {"rk4", "euler"}
+        Fixed-step method.
+    params : QuadrotorParameters or sequence of QuadrotorParameters, optional
+        One parameter set for all vehicles, or one per vehicle (length N). Keyword-only;
+        default the spec's 1.5 kg platform.
+    t0 : float
+        Time of the initial states, s (keyword-only).
+
+    Raises
+    ------
+    ValueError
+        On a wrong shape or non-finite ``x0``, an ``x0`` row at gimbal lock, ``dt <= 0``, an
+        unknown integrator or a ``params`` sequence of the wrong length.
+    TypeError
+        On arguments of the wrong type.
+
+    Notes
+    -----
+    Per-vehicle failures do not raise. A step that would leave a vehicle non-finite or at the
+    Euler singularity is not taken for that vehicle: it stays at its last good state, its
+    :attr:`status` becomes the reason (:class:`VehicleStatus`) and its
+    :attr:`steps_completed` stops counting, while the other vehicles go on. Invalid input
+    (wrong shapes, non-finite controls) raises and leaves every vehicle as it was.
+
+    Each vehicle's trajectory equals a :class:`~quadsim.NonlinearQuadrotor` with the same
+    ``x0``, ``dt``, integrator and parameters, bit for bit. Memory: 96 B of state, 96 B of
+    initial state and 9 B of status per vehicle (plus 64 B with per-vehicle parameters); a
+    call also makes a (N, 4) float64 copy of a broadcast control. Time is ``t0 + k * dt``.
+    """
+
+    def __init__(
+        self,
+        n_vehicles: int,
+        x0: Any,
+        dt: float = 0.01,
+        integrator: str = "rk4",
+        *,
+        params: QuadrotorParameters | Sequence[QuadrotorParameters] | None = None,
+        t0: float = 0.0,
+    ) -> None:
+        n = check_nonnegative_int(n_vehicles, "n_vehicles")
+        if n == 0:
+            raise ValueError("n_vehicles must be >= 1, got 0")
+        self._n = n
+        x0_arr = self._check_states(x0, "x0")
+        method = Integrator(check_choice(integrator, "integrator", [m.value for m in Integrator]))
+        self._dt = check_positive(dt, "dt")
+        self._t0 = check_finite_real(t0, "t0")
+        self._param_table, self._params = _parameter_table(params, n)
+        self._integrator = method
+        self._method_id = _METHOD_IDS[method]
+        self._x0 = x0_arr
+        self._x = x0_arr.copy()
+        self._status = np.zeros(n, dtype=np.int8)
+        self._steps_done = np.zeros(n, dtype=np.int64)
+        self._k = 0
+
+    # ------------------------------------------------------------------ validation
+    def _check_states(self, value: Any, name: str) -> np.ndarray:
+        arr = as_real_array(value, name, STATE_SIZE)
+        if arr.ndim == 1:
+            arr = np.broadcast_to(arr, (self._n, STATE_SIZE))
+        if arr.shape != (self._n, STATE_SIZE):
+            raise ValueError(
+                f"{name} must have shape ({self._n}, {STATE_SIZE}) or ({STATE_SIZE},), "
+                f"got shape {arr.shape}"
+            )
+        bad = _nonfinite_rows(arr)
+        if bad.size:
+            raise ValueError(f"{name} must be finite, got non-finite entries for vehicles "
+                             f"{bad[:10].tolist()}")  # fmt: skip
+        theta = arr[:, STATE_INDEX["theta"]]
+        locked = np.flatnonzero(np.abs(np.cos(theta)) < GIMBAL_LOCK_COS_THRESHOLD)
+        if locked.size:
+            raise ValueError(
+                f"{name}: vehicles {locked[:10].tolist()} start at the Euler gimbal lock "
+                f"(|cos(theta)| < {GIMBAL_LOCK_COS_THRESHOLD})"
+            )
+        return np.array(arr, dtype=np.float64, order="C")
+
+    def _check_controls(self, u: Any, name: str, n_steps: int | None) -> np.ndarray:
+        """Return ``u`` as a C-contiguous float64 (1, N, 4) or (n_steps, N, 4) array."""
+        arr = as_real_array(u, name, CONTROL_SIZE)
+        n = self._n
+        if arr.ndim == 1:
+            arr = np.broadcast_to(arr, (1, n, CONTROL_SIZE))
+        elif arr.shape == (n, CONTROL_SIZE):
+            arr = arr[np.newaxis]
+        elif not (n_steps is not None and arr.shape == (n_steps, n, CONTROL_SIZE)):
+            shapes = f"({n}, {CONTROL_SIZE}) or ({CONTROL_SIZE},)"
+            if n_steps is not None:
+                shapes += f" or (n_steps, {n}, {CONTROL_SIZE}) = ({n_steps}, {n}, {CONTROL_SIZE})"
+            raise ValueError(f"{name} must have shape {shapes}, got shape {arr.shape}")
+        bad = _nonfinite_rows(arr)
+        if bad.size:
+            raise ValueError(
+                f"{name} must be finite [T, tau_x, tau_y, tau_z], got non-finite entries for "
+                f"vehicles {bad[:10].tolist()}"
+            )
+        return np.ascontiguousarray(arr)
+
+    # ------------------------------------------------------------------ stepping
+    def _advance(self, u3: np.ndarray, n_steps: int, history: np.ndarray) -> None:
+        kernel = (
+            _batch_kernels.advance_batch
+            if self._n > _batch_kernels.CHUNK and self._n * n_steps >= _PARALLEL_MIN_WORK
+            else _batch_kernels.advance_batch_serial
+        )
+        kernel(self._x, u3, self._param_table, self._dt, self._method_id, n_steps,
+               self._status, self._steps_done, history)  # fmt: skip
+        self._k += n_steps
+
+    def step(self, u: Any) -> np.ndarray:
+        """Advance every vehicle one step of ``dt`` with its control held constant.
+
+        Parameters
+        ----------
+        u : array_like
+            Virtual controls ``[T, tau_x, tau_y, tau_z]`` (N and N*m, body frame): (N, 4), or
+            (4,) for every vehicle. Finite.
+
+        Returns
+        -------
+        numpy.ndarray
+            A copy of the new states, (N, 12). Frozen vehicles (see :attr:`status`) keep
+            their last good state.
+
+        Raises
+        ------
+        ValueError
+            If ``u`` has the wrong shape or a non-finite entry (no vehicle moves).
+        """
+        u3 = self._check_controls(u, "u", None)
+        self._advance(u3, 1, np.empty((0, self._n, STATE_SIZE)))
+        return self._x.copy()
+
+    def rollout(self, u: Any, n_steps: int, *, return_history: bool = True) -> np.ndarray:
+        """Advance every vehicle ``n_steps`` steps in one compiled call.
+
+        Parameters
+        ----------
+        u : array_like
+            Virtual controls (N and N*m): (N, 4) or (4,) held for all steps, or
+            (n_steps, N, 4), one per step. Finite.
+        n_steps : int
+            Number of steps (>= 0).
+        return_history : bool
+            Return every state (default) or only the final ones (keyword-only).
+
+        Returns
+        -------
+        numpy.ndarray
+            States at ``time_before + k * dt`` for ``k = 0 .. n_steps``, (n_steps + 1, N, 12),
+            or the final states (N, 12) if ``return_history`` is False. A frozen vehicle
+            repeats its last good state.
+
+        Raises
+        ------
+        ValueError
+            On a wrong shape or non-finite ``u`` or a negative ``n_steps`` (nothing moves).
+        TypeError
+            If ``n_steps`` is not an int.
+        """
+        n_steps = check_nonnegative_int(n_steps, "n_steps")
+        u3 = self._check_controls(u, "u", n_steps)
+        shape = (n_steps + 1 if return_history else 0, self._n, STATE_SIZE)
+        history = np.empty(shape)
+        self._advance(u3, n_steps, history)
+        return history if return_history else self._x.copy()
+
+    def reset(self, x0: Any = None) -> None:
+        """Return to the initial states at ``t0``, all vehicles ``OK``.
+
+        Parameters
+        ----------
+        x0 : array_like, optional
+            New initial states, (N, 12) or (12,), validated as in the constructor; kept for
+            later resets. ``None`` reuses the current initial states.
+        """
+        if x0 is not None:
+            self._x0 = self._check_states(x0, "x0")
+        self._x[...] = self._x0
+        self._status[...] = VehicleStatus.OK
+        self._steps_done[...] = 0
+        self._k = 0
+
+    # ------------------------------------------------------------------ read-only views
+    @property
+    def states(self) -> np.ndarray:
+        """Current states, (N, 12) float64 (a copy)."""
+        return self._x.copy()
+
+    @property
+    def status(self) -> np.ndarray:
+        """Per-vehicle :class:`VehicleStatus` codes, (N,) int8 (a copy)."""
+        return self._status.copy()
+
+    @property
+    def steps_completed(self) -> np.ndarray:
+        """Steps each vehicle has taken, (N,) int64 (a copy).
+
+        Less than :attr:`step_count` for a frozen vehicle, whose state is the one at
+        ``t0 + steps_completed * dt``.
+        """
+        return self._steps_done.copy()
+
+    @property
+    def n_vehicles(self) -> int:
+        """Number of vehicles N."""
+        return self._n
+
+    @property
+    def dt(self) -> float:
+        """Step size, s."""
+        return self._dt
+
+    @property
+    def t0(self) -> float:
+        """Time of the initial states, s."""
+        return self._t0
+
+    @property
+    def integrator(self) -> str:
+        """Integration method name, ``"rk4"`` or ``"euler"``."""
+        return self._integrator.value
+
+    @property
+    def params(self) -> QuadrotorParameters | tuple[QuadrotorParameters, ...]:
+        """The shared parameters, or the per-vehicle tuple (frozen)."""
+        return self._params
+
+    @property
+    def step_count(self) -> int:
+        """Steps taken by the batch since construction or the last :meth:`reset`."""
+        return self._k
+
+    @property
+    def time(self) -> float:
+        """Current time ``t0 + step_count * dt``, s."""
+        return self._t0 + self._k * self._dt
+
+    @property
+    def initial_states(self) -> np.ndarray:
+        """The initial states, (N, 12) (a copy)."""
+        return self._x0.copy()
+
+    @property
+    def nbytes_per_vehicle(self) -> float:
+        """Bytes held per vehicle between calls (states, initial states, status, params)."""
+        held = self._x.nbytes + self._x0.nbytes + self._status.nbytes + self._steps_done.nbytes
+        return (held + self._param_table.nbytes) / self._n
