@@ -5,6 +5,7 @@ See the documentation in ``docs/`` for frames, units and conventions.
 """
 
 from quadsim.allocation import XConfigAllocator, default_allocator
+from quadsim.batch import BatchQuadrotor, VehicleStatus
 from quadsim.damage import (
     LANZON_M1_LOSS,
     LU_M1_50PCT_LOSS,
@@ -52,6 +53,7 @@ __all__ = [
     "STATE_INDEX",
     "STATE_NAMES",
     "WEAR_DEGRADATION_M3",
+    "BatchQuadrotor",
     "DamageEvent",
     "DamageLogEntry",
     "DamageProfile",
@@ -71,6 +73,7 @@ __all__ = [
     "RotorLossEvent",
     "SimulationError",
     "TerminationReason",
+    "VehicleStatus",
     "XConfigAllocator",
     "__version__",
     "default_allocator",
