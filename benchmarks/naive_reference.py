@@ -61,3 +61,44 @@ class NaiveQuadrotor:
         self.x = x
         self.history.append(x.copy())
         return x
+
+
+class NaiveEnvStep:
+    """The spec env's step as a user would write it: unmix, clip, mu scaling, mix, naive RK4.
+
+    Damage: a list of ``(time, rotor, mu)`` step events checked every step, and an optional
+    decaying rotor ``(t0, rotor, tau, floor)`` whose mu is advanced once per step.
+    """
+
+    def __init__(self, x0, dt=0.01, events=(), decay=None, k_T=7.5e-6, k_M=1.2e-7, arm=0.225):
+        self.model = NaiveQuadrotor(x0, dt=dt)
+        a = arm / np.sqrt(2.0)
+        self.M = np.array([
+            [k_T, k_T, k_T, k_T],
+            [-k_T * a, k_T * a, k_T * a, -k_T * a],
+            [k_T * a, -k_T * a, k_T * a, -k_T * a],
+            [k_M, k_M, -k_M, -k_M],
+        ])  # fmt: skip
+        self.mu = np.ones(4)
+        self.events = list(events)
+        self.decay = decay
+        self.t = 0.0
+
+    def step(self, action):
+        omega2 = np.linalg.solve(self.M, np.asarray(action, dtype=float))
+        omega2 = np.clip(omega2, 0.0, 1000.0**2)
+        t_next = self.t + self.model.dt
+        fired = [e for e in self.events if self.t < e[0] <= t_next]
+        for time, rotor, mu in fired:
+            self.mu[rotor] = mu
+        if self.decay is not None and t_next > self.decay[0]:
+            _, rotor, tau, floor = self.decay
+            self.mu[rotor] += -(self.mu[rotor] - floor) / tau * self.model.dt
+        u = self.M @ (self.mu * omega2)
+        obs = self.model.run_step(u)
+        self.t = t_next
+        info = {"omega2_cmd": omega2, "omega2_eff": self.mu * omega2, "u_virtual_eff": u,
+                "damage_state": self.mu.copy()}  # fmt: skip
+        if fired:
+            info["damage_events_triggered"] = [f"rotor{r}" for _, r, _ in fired]
+        return obs, 0.0, False, False, info

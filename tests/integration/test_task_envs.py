@@ -84,7 +84,7 @@ def test_action_mapping_is_documented_affine_map():
     env = QuadrotorHoverEnv()
     hover = env.sim.params.hover_thrust
     np.testing.assert_allclose(env.action_to_virtual([0, 0, 0, 0]), [hover, 0, 0, 0])
-    np.testing.assert_allclose(env.action_to_virtual([1, 1, -1, 1]), [2 * hover, 1.0, -1.0, 0.2])
+    np.testing.assert_allclose(env.action_to_virtual([1, 1, -1, 1]), [2 * hover, 0.2, -0.2, 0.05])
     np.testing.assert_allclose(env.action_to_virtual([5, 0, 0, 0]), [2 * hover, 0, 0, 0])
 
 

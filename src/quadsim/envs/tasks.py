@@ -108,7 +108,7 @@ class _TaskEnv(gym.Env):
         episode_steps: int = 500,
         dt: float = 0.01,
         params: QuadrotorParameters | None = None,
-        torque_scale: Any = (1.0, 1.0, 0.2),
+        torque_scale: Any = (0.2, 0.2, 0.05),
         weights: RewardWeights | None = None,
         safe_set: SafeSet | None = None,
         render_mode: str | None = None,
@@ -244,7 +244,7 @@ class QuadrotorHoverEnv(_TaskEnv):
                   to it (the episode terminates when one is exceeded).
     Action        ``Box(-1, 1, (4,), float32)``: ``T = hover + a0 * span`` (span = min(hover -
                   thrust_min, thrust_max - hover), 14.7 N by default), ``tau = a[1:] *
-                  torque_scale`` (1.0, 1.0, 0.2 N*m by default). Delivered through the rotors,
+                  torque_scale`` (0.2, 0.2, 0.05 N*m by default). Delivered through the rotors,
                   saturated at their limits.
     Reward        sum of ``info["reward_terms"]``: ``alive`` (+1), ``position`` (-|e|, m),
                   ``attitude`` (-0.5 (phi^2 + theta^2)), ``rates`` (-0.05 |omega|^2),

@@ -1,0 +1,25 @@
+"""Stable-Baselines3 accepts the task envs: its env checker, and a short PPO run."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_checker import check_env
+
+import quadsim  # noqa: F401
+
+
+@pytest.mark.parametrize("env_id", ["QuadrotorHover-v0", "QuadrotorFaultRecovery-v0"])
+def test_sb3_env_checker_passes(env_id, recwarn):
+    check_env(gym.make(env_id).unwrapped, warn=True)
+    assert [str(w.message) for w in recwarn if "quadsim" in str(w.filename)] == []
+
+
+def test_a_few_hundred_ppo_steps_learn_and_predict():
+    env = gym.make("QuadrotorHover-v0")
+    model = PPO("MlpPolicy", env, n_steps=128, batch_size=64, n_epochs=2, seed=0, device="cpu")
+    model.learn(total_timesteps=256)
+    assert model.num_timesteps >= 256
+    obs, _ = env.reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    assert env.action_space.contains(action.astype(np.float32))
