@@ -89,7 +89,7 @@ class NaiveEnvStep:
         omega2 = np.clip(omega2, 0.0, 1000.0**2)
         t_next = self.t + self.model.dt
         fired = [e for e in self.events if self.t < e[0] <= t_next]
-        for time, rotor, mu in fired:
+        for _, rotor, mu in fired:
             self.mu[rotor] = mu
         if self.decay is not None and t_next > self.decay[0]:
             _, rotor, tau, floor = self.decay
