@@ -14,6 +14,8 @@ ROOT = Path(__file__).resolve().parents[2]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 FENCE = re.compile(r"^```python\n(.*?)^```", re.MULTILINE | re.DOTALL)
 EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
+# Examples whose defaults are a full benchmark run get a short run here.
+EXAMPLE_ARGS = {"train_hover_ppo.py": ["--timesteps", "512", "--envs", "2", "--episodes", "1"]}
 
 
 def python_blocks(page: Path) -> list[str]:
@@ -49,4 +51,7 @@ def test_examples_main_runs(script, tmp_path, monkeypatch):
     spec = importlib.util.spec_from_file_location(script.stem, script)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    module.main()
+    if script.name in EXAMPLE_ARGS:
+        module.main(EXAMPLE_ARGS[script.name])
+    else:
+        module.main()
