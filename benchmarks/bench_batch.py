@@ -1,0 +1,203 @@
+"""Batch RK4 throughput of ``BatchQuadrotor`` against an independent compiled reference kernel.
+
+The reference is what a user would write first: a ``numba.prange`` loop over vehicles, one RK4
+step per vehicle with ``math.sin``/``math.cos``, the spec's equations typed in again here (it
+shares no code with quadsim). The NumPy reference (``rk4_step(quadrotor_ode_6dof, ...)`` on the
+(N, 12) array) is timed for small N. All figures are vehicle-steps per second, median and
+min-max over several runs after a warm-up, in one process on the same machine.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import tempfile
+import textwrap
+
+import numpy as np
+from numba import njit, prange
+from timing import HEADER, Timing, machine, measure_block, row
+
+from quadsim import BatchQuadrotor, QuadrotorParameters, quadrotor_ode_6dof, rk4_step
+
+SIZES = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000]
+WORK = 4_000_000  # vehicle-steps per timed call (fewer for N = 1, 10: at most MAX_STEPS steps)
+MAX_STEPS = 20_000
+NUMPY_MAX_N = 10_000
+DT = 0.01
+
+
+@njit(parallel=True, cache=True)
+def reference_rollout(x, u, m, g, jx, jy, jz, kdx, kdy, kdz, dt, n_steps):
+    """Straightforward compiled RK4: prange over vehicles, libm trig, scalar temporaries."""
+    n = x.shape[0]
+    for i in prange(n):
+        s = x[i].copy()
+        k = np.empty((4, 12))
+        xs = np.empty(12)
+        for _ in range(n_steps):
+            for stage in range(4):
+                src = s if stage == 0 else xs
+                vx, vy, vz = src[3], src[4], src[5]
+                ph, th, ps = src[6], src[7], src[8]
+                p, q, r = src[9], src[10], src[11]
+                sf, cf = math.sin(ph), math.cos(ph)
+                st, ct = math.sin(th), math.cos(th)
+                sp, cp = math.sin(ps), math.cos(ps)
+                d = k[stage]
+                d[0] = ct * cp * vx + (sf * st * cp - cf * sp) * vy + (cf * st * cp + sf * sp) * vz
+                d[1] = ct * sp * vx + (sf * st * sp + cf * cp) * vy + (cf * st * sp - sf * cp) * vz
+                d[2] = -st * vx + sf * ct * vy + cf * ct * vz
+                d[3] = -g * st - kdx / m * vx - (q * vz - r * vy)
+                d[4] = g * sf * ct - kdy / m * vy - (r * vx - p * vz)
+                d[5] = g * cf * ct - u[i, 0] / m - kdz / m * vz - (p * vy - q * vx)
+                d[6] = p + (sf * q + cf * r) * st / ct
+                d[7] = cf * q - sf * r
+                d[8] = (sf * q + cf * r) / ct
+                d[9] = (u[i, 1] + (jy - jz) * q * r) / jx
+                d[10] = (u[i, 2] + (jz - jx) * p * r) / jy
+                d[11] = (u[i, 3] + (jx - jy) * p * q) / jz
+                h = dt if stage == 2 else 0.5 * dt
+                if stage < 3:
+                    for j in range(12):
+                        xs[j] = s[j] + h * d[j]
+            for j in range(12):
+                s[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
+        x[i] = s
+
+
+def _states(n: int) -> np.ndarray:
+    rng = np.random.default_rng(n)
+    x = np.zeros((n, 12))
+    x[:, 6:9] = rng.uniform(-0.3, 0.3, (n, 3))
+    x[:, 9:12] = rng.normal(size=(n, 3)) * 0.1
+    return x
+
+
+def _rate(t: Timing, work: float) -> Timing:
+    """Vehicle-steps per second from seconds per call (the range flips)."""
+    return Timing(work / t.median, work / t.high, work / t.low)
+
+
+def _rate_row(what: str, n: int, t: Timing, work: float, ratio: str = "") -> str:
+    return row(what, n, _rate(t, work), "M/s", 1e-6, ratio)
+
+
+def throughput_rows(sizes=SIZES, work=WORK, runs=5) -> tuple[list[str], list[tuple]]:
+    """Table rows and ``(n, ours, reference, numpy)`` median rates (vehicle-steps/s)."""
+    params = QuadrotorParameters()
+    p = params.as_array()
+    out, points = [], []
+    for n in sizes:
+        n_steps = max(1, min(MAX_STEPS, work // n))
+        steps_work = n * n_steps
+        x0 = _states(n)
+        u = np.tile([params.hover_thrust, 0.001, -0.001, 0.0005], (n, 1))
+        batch = BatchQuadrotor(n, x0, dt=DT, params=params)
+
+        def ours(batch=batch, u=u, n_steps=n_steps):
+            batch.rollout(u, n_steps, return_history=False)
+
+        ref_x = x0.copy()
+
+        def reference(ref_x=ref_x, u=u, n_steps=n_steps):
+            reference_rollout(ref_x, u, *p, DT, n_steps)
+
+        t_ref = measure_block(reference, runs=runs)
+        t_ours = measure_block(ours, runs=runs)
+        speedup = t_ref.median / t_ours.median
+        out.append(_rate_row("reference kernel (numba prange, libm), rk4", n, t_ref, steps_work,
+                             "1x"))  # fmt: skip
+        out.append(_rate_row("BatchQuadrotor.rollout, rk4, no history", n, t_ours, steps_work,
+                             f"{speedup:.2f}x reference"))  # fmt: skip
+        rate_numpy = float("nan")
+        if n <= NUMPY_MAX_N:
+            np_steps = max(1, min(200, 20_000 // n))
+            xs = x0.copy()
+
+            def numpy_ref(xs=xs, u=u, np_steps=np_steps):
+                x = xs
+                for _ in range(np_steps):
+                    x = rk4_step(quadrotor_ode_6dof, x, u, 0.0, DT, params)
+
+            t_np = measure_block(numpy_ref, runs=3)
+            rate_numpy = n * np_steps / t_np.median
+            share = rate_numpy / (steps_work / t_ours.median)
+            out.append(_rate_row("NumPy reference rk4_step on (N, 12)", n, t_np, n * np_steps,
+                                 f"{share:.3f}x ours"))  # fmt: skip
+        points.append((n, steps_work / t_ours.median, steps_work / t_ref.median, rate_numpy))
+    return out, points
+
+
+def step_rows(sizes=(10_000, 1_000_000), runs=5) -> list[str]:
+    """``BatchQuadrotor.step`` (one step per Python call: validation and a state copy each)."""
+    out = []
+    for n in sizes:
+        batch = BatchQuadrotor(n, _states(n))
+        u = np.tile([batch.params.hover_thrust, 0.0, 0.0, 0.0], (n, 1))
+        calls = max(1, 200_000 // n)
+
+        def steps(batch=batch, u=u, calls=calls):
+            for _ in range(calls):
+                batch.step(u)
+
+        out.append(_rate_row("BatchQuadrotor.step (returns a copy), rk4", n,
+                             measure_block(steps, runs=runs), n * calls))  # fmt: skip
+    return out
+
+
+def memory_row() -> str:
+    n = 1_000_000
+    shared = BatchQuadrotor(n, np.zeros(12)).nbytes_per_vehicle
+    per = BatchQuadrotor(1000, np.zeros(12), params=[QuadrotorParameters()] * 1000)
+    return (f"| BatchQuadrotor memory per vehicle (no history) | {n} | {shared:.0f} B | - | "
+            f"{per.nbytes_per_vehicle:.0f} B with per-vehicle params |")  # fmt: skip
+
+
+_COMPILE_PROBE = textwrap.dedent(
+    """
+    import time
+    t0 = time.perf_counter()
+    import quadsim
+    t1 = time.perf_counter()
+    b = quadsim.BatchQuadrotor(100, [0.0] * 12)
+    b.rollout([14.715, 0, 0, 0], 1)
+    t2 = time.perf_counter()
+    b = quadsim.BatchQuadrotor(100_000, [0.0] * 12)
+    b.rollout([14.715, 0, 0, 0], 1)
+    t3 = time.perf_counter()
+    print(t1 - t0, t2 - t1, t3 - t2)
+    """
+)
+
+
+def compile_rows() -> list[str]:
+    """First-call compile and cached-load cost of the batch kernels, each in a fresh process."""
+    out = []
+    with tempfile.TemporaryDirectory() as cache:
+        env = {"NUMBA_CACHE_DIR": cache, "PATH": "/usr/bin:/bin"}
+        for label in ("first call, empty cache (compile)", "first call, cache filled (load)"):
+            res = subprocess.run([sys.executable, "-c", _COMPILE_PROBE], env=env, check=True,
+                                 capture_output=True, text=True)  # fmt: skip
+            imp, serial, parallel = (float(v) for v in res.stdout.split())
+            out.append(f"| batch kernels, {label}: serial / threaded | 1 | {serial:.2f} s / "
+                       f"{parallel:.2f} s | - | import quadsim {imp:.2f} s |")  # fmt: skip
+    return out
+
+
+def rows() -> list[str]:
+    """Benchmark rows for the table of ``make bench``."""
+    lines, _ = throughput_rows()
+    return [*lines, *step_rows(), memory_row(), *compile_rows()]
+
+
+def main() -> None:
+    print(f"machine: {machine()}")
+    print(HEADER)
+    for line in rows():
+        print(line, flush=True)
+
+
+if __name__ == "__main__":
+    main()
