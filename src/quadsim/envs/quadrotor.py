@@ -27,10 +27,11 @@ from quadsim._validation import (
 )
 from quadsim.allocation import XConfigAllocator, default_allocator
 from quadsim.damage.events import DamageEvent
-from quadsim.damage.manager import DamageLogEntry, RotorDamageManager
+from quadsim.damage.manager import DamageLogEntry
 from quadsim.damage.profile import DamageProfile
 from quadsim.damage.state import RotorDamageState
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
+from quadsim.envs.rotor_path import RotorPath
 from quadsim.integrators import Integrator
 from quadsim.params import QuadrotorParameters
 from quadsim.state import CONTROL_SIZE, STATE_INDEX, STATE_SIZE
@@ -40,7 +41,6 @@ __all__ = ["ActionMode", "NonlinearQuadrotorEnv", "RewardFunction", "Termination
 RewardFunction = Callable[[np.ndarray, np.ndarray, np.ndarray, dict], float]
 """``reward_fn(obs, action, next_obs, info) -> float``."""
 
-_NO_DAMAGE = DamageProfile(())
 _METHOD_IDS = {Integrator.EULER: _kernels.METHOD_EULER, Integrator.RK4: _kernels.METHOD_RK4}
 
 
@@ -237,9 +237,8 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._w2_max = w_max * w_max
         self._omega_bounds = (w_min, w_max)
         self._profile = damage_profile
-        self._callback = damage_event_callback
         self._reward_fn = reward_fn
-        self._manager = RotorDamageManager(damage_profile, n_rotors=self._n_rotors)
+        self._path = RotorPath(self._n_rotors, damage_event_callback)
 
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (STATE_SIZE,), np.float64)
         if mode is ActionMode.VIRTUAL:
@@ -265,10 +264,7 @@ class NonlinearQuadrotorEnv(gym.Env):
     # ------------------------------------------------------------------ episode control
     def _begin_episode(self, x0: np.ndarray, profile: DamageProfile | None) -> None:
         """Re-arm the damage (``profile`` for this episode, ``None`` for none) and rewind."""
-        self._manager.reset(profile=_NO_DAMAGE if profile is None else profile)
-        self._damage_on = profile is not None
-        self._damage_rows = self._damage_array()
-        self._healthy = True
+        self._path.reset(profile)
         self._states[0] = x0
         self._mu_log[0] = 1.0
         self._k = 0
@@ -321,8 +317,7 @@ class NonlinearQuadrotorEnv(gym.Env):
 
         An event whose trigger time has passed fires at the start of the next step.
         """
-        self._manager.inject_event(event)
-        self._damage_on = True
+        self._path.inject(event)
 
     # ------------------------------------------------------------------ stepping
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -351,18 +346,15 @@ class NonlinearQuadrotorEnv(gym.Env):
         t_prev = k * self._dt
         t_next = (k + 1) * self._dt
         info: dict[str, Any] = {"time": t_next}
-        manager = self._manager
+        path = self._path
         fired: list[DamageEvent] = []
         cuts: list[float] = []
-        if self._damage_on:
-            fired = manager.update(t_prev, t_prev, 0.0)
-            if fired:
-                self._on_fired(fired)
-            cuts = manager.next_event_times(t_prev, t_next)
+        if path.active:
+            fired, cuts = path.begin(t_prev, t_next)
 
         x_prev = self._states[k]
         out = self._states[k + 1]
-        if self._virtual and not saturated and self._healthy and not cuts:
+        if self._virtual and not saturated and path.healthy and not cuts:
             status = _kernels.step_into(
                 self._states, self._controls, k, command, self._dt, self._param_array,
                 self._method_id, self._work,
@@ -372,24 +364,18 @@ class NonlinearQuadrotorEnv(gym.Env):
         else:
             w2_eff = np.empty(self._n_rotors)
             u_eff = np.empty(CONTROL_SIZE)
-            _kernels.effective_mix_into(
-                self._w2_sat, t_prev, self._mix, self._damage_rows, w2_eff, u_eff
-            )
+            _kernels.effective_mix_into(self._w2_sat, t_prev, self._mix, path.rows, w2_eff, u_eff)
             self._controls[k] = u_eff
-            status, piece_fired = self._integrate_pieces(x_prev, out, t_prev, t_next, cuts)
+            status, piece_fired = path.integrate(
+                x_prev, out, self._w2_sat, t_prev, t_next, cuts, self._param_array, self._mix,
+                self._method_id, self._work, self._u_work,
+            )  # fmt: skip
             fired += piece_fired
         info["u_virtual_eff"] = u_eff
         info["saturated"] = saturated
-        if self._damage_on:
-            t_last = manager.time
-            at_end = manager.update(t_next, t_last, t_next - t_last)
-            if at_end:
-                self._on_fired(at_end)
-                fired += at_end
-            mu_end = np.empty(self._n_rotors)
-            for i in range(self._n_rotors):
-                mu_end[i] = _kernels.effectiveness(self._damage_rows, i, t_next)
-            info["damage_state"] = mu_end
+        if path.active:
+            fired += path.end(t_next)
+            info["damage_state"] = path.mu_at(t_next)
             info["omega2_cmd"] = self._w2_cmd.copy()
             info["omega2_eff"] = w2_eff
             if fired:
@@ -402,50 +388,13 @@ class NonlinearQuadrotorEnv(gym.Env):
             obs = x_prev.copy()
         else:
             self._k = k + 1
-            self._mu_log[k + 1] = info["damage_state"] if self._damage_on else 1.0
+            self._mu_log[k + 1] = info["damage_state"] if path.active else 1.0
             obs = out.copy()
         reward = 0.0
         if self._reward_fn is not None:
             reward = float(self._reward_fn(x_prev.copy(), command.copy(), obs.copy(), info))
         truncated = not terminated and self._k >= self._n_steps
         return obs, reward, terminated, truncated, info
-
-    def _on_fired(self, fired: list[DamageEvent]) -> None:
-        """Refresh the kernels' damage array after events fired, then call the callback."""
-        self._damage_rows = self._damage_array()
-        self._healthy = not self._damage_rows[4].any() and bool(np.all(self._damage_rows[0] == 1.0))
-        if self._callback is not None:
-            snapshot = self._manager.state
-            for event in fired:
-                self._callback(event, snapshot)
-
-    def _integrate_pieces(
-        self, x_prev: np.ndarray, out: np.ndarray, t_prev: float, t_next: float, cuts: list
-    ) -> tuple[int, list[DamageEvent]]:
-        """Integrate ``[t_prev, t_next]`` split at ``cuts``; fire the events at each cut."""
-        fired: list[DamageEvent] = []
-        manager = self._manager
-        x_a = x_prev
-        t_a = t_prev
-        status = _kernels.STATUS_OK
-        for t_b in cuts:
-            piece_out = np.empty(STATE_SIZE)
-            status = self._piece(x_a, piece_out, t_a, t_b)
-            if status != _kernels.STATUS_OK:
-                return status, fired
-            new = manager.update(t_b, t_a, t_b - t_a)
-            if new:
-                self._on_fired(new)
-                fired.extend(new)
-            x_a, t_a = piece_out, t_b
-        status = self._piece(x_a, out, t_a, t_next)
-        return status, fired
-
-    def _piece(self, x_a: np.ndarray, out: np.ndarray, t_a: float, t_b: float) -> int:
-        return _kernels.advance_rotor_piece(
-            x_a, self._w2_sat, t_a, t_b, self._param_array, self._mix, self._damage_rows,
-            self._method_id, out, self._work, self._u_work,
-        )  # fmt: skip
 
     def _frozen_step(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """After the episode ended: the last state again, nothing advances."""
@@ -454,12 +403,6 @@ class NonlinearQuadrotorEnv(gym.Env):
         if terminated:
             info["termination"] = self._ended.value
         return self._states[self._k].copy(), 0.0, terminated, not terminated, info
-
-    def _damage_array(self) -> np.ndarray:
-        mu_anchor, t_anchor, mu_floor, tau, decaying = self._manager.state.decay_arrays()
-        rows = np.empty((_kernels.DAMAGE_ROWS, self._n_rotors))
-        rows[0], rows[1], rows[2], rows[3], rows[4] = mu_anchor, t_anchor, mu_floor, tau, decaying
-        return rows
 
     # ------------------------------------------------------------------ read-only views
     @property
@@ -515,12 +458,12 @@ class NonlinearQuadrotorEnv(gym.Env):
     @property
     def damage_state(self) -> RotorDamageState:
         """Read-only snapshot of the rotor damage state."""
-        return self._manager.state
+        return self._path.manager.state
 
     @property
     def damage_log(self) -> tuple[DamageLogEntry, ...]:
         """Damage events fired this episode: (time, rotor_id, label, event)."""
-        return self._manager.event_log
+        return self._path.manager.event_log
 
     # ------------------------------------------------------------------ rendering
     def render(self) -> np.ndarray | None:
