@@ -4,6 +4,7 @@ The public API is flat: ``quadsim.NonlinearQuadrotor``, ``quadsim.QuadrotorParam
 See the documentation in ``docs/`` for frames, units and conventions.
 """
 
+from quadsim.airframes import Airframe, available_airframes, load_airframe
 from quadsim.allocation import XConfigAllocator, default_allocator
 from quadsim.batch import BatchQuadrotor, VehicleStatus
 from quadsim.damage import (
@@ -53,6 +54,7 @@ __all__ = [
     "STATE_INDEX",
     "STATE_NAMES",
     "WEAR_DEGRADATION_M3",
+    "Airframe",
     "BatchQuadrotor",
     "DamageEvent",
     "DamageLogEntry",
@@ -76,9 +78,11 @@ __all__ = [
     "VehicleStatus",
     "XConfigAllocator",
     "__version__",
+    "available_airframes",
     "default_allocator",
     "default_parameters",
     "euler_step",
+    "load_airframe",
     "quadrotor_ode_6dof",
     "rk4_step",
     "rotation_body_to_earth",

@@ -1,0 +1,215 @@
+"""Airframe presets, kept as data in ``airframes.toml`` beside this module.
+
+:func:`load_airframe` reads one preset into an :class:`Airframe`: the vehicle's
+:class:`~quadsim.params.QuadrotorParameters` plus the rotor constants the preset has (thrust and
+torque coefficients, speed limit, motor time constant, rotor inertia, yaw damping), its source,
+and the fields whose figure was not read in a primary source (:attr:`Airframe.check`).
+:func:`available_airframes` lists the names. The table is the one place the figures live; see
+``docs/airframes.md`` for the table with sources.
+
+Where a preset has ``k_T`` and ``omega_max`` but no ``thrust_max`` / ``torque_max``, they are
+derived here: ``thrust_max = 4 * k_T * omega_max**2`` (every rotor at full speed) and
+``torque_max = 2 * k_T * (arm_length / sqrt(2)) * omega_max**2`` (the X frame's roll/pitch
+authority: two rotors at full speed, two stopped).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from importlib import resources
+from typing import Any
+
+from quadsim._validation import check_positive
+from quadsim.allocation import XConfigAllocator
+from quadsim.params import QuadrotorParameters
+
+__all__ = ["Airframe", "available_airframes", "load_airframe"]
+
+_DATA_FILE = "airframes.toml"
+_ROTOR_FIELDS = (
+    "k_T",
+    "k_M",
+    "torque_to_thrust",
+    "omega_max",
+    "motor_tau",
+    "rotor_inertia",
+    "yaw_damping",
+)
+_TEXT_FIELDS = ("description", "source", "notes")
+_ROTOR_COUNT = XConfigAllocator.ROTOR_COUNT
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """A named vehicle: rigid-body parameters plus the rotor constants its source gives.
+
+    Parameters
+    ----------
+    name : str
+        Preset name (a key of ``airframes.toml``).
+    params : QuadrotorParameters
+        Mass, inertia, arm length, linear drag and virtual-action bounds.
+    description, source, notes : str
+        What the vehicle is, where the figures come from, and caveats.
+    check : tuple of str
+        Fields whose figure was not read in a primary source: verify before relying on them.
+    k_T : float or None
+        Rotor thrust coefficient, N/(rad/s)^2 (> 0): thrust ``k_T * omega**2``.
+    k_M : float or None
+        Rotor reaction-torque coefficient, N*m/(rad/s)^2 (> 0).
+    torque_to_thrust : float or None
+        ``k_M / k_T``, m (> 0); given alone where a source has only the ratio.
+    omega_max : float or None
+        Largest rotor speed, rad/s (> 0).
+    motor_tau : float or None
+        First-order motor time constant, s (> 0).
+    rotor_inertia : float or None
+        Moment of inertia of one rotor (propeller and motor bell) about its axis, kg*m^2 (> 0).
+    yaw_damping : float or None
+        Rotational drag about body z, ``gamma`` of ``tau_z,drag = -gamma * r``, N*m*s (> 0).
+
+    Raises
+    ------
+    ValueError
+        If a rotor constant is not finite and > 0, or ``k_T``, ``k_M`` and
+        ``torque_to_thrust`` are all given and disagree.
+    """
+
+    name: str
+    params: QuadrotorParameters
+    description: str = ""
+    source: str = ""
+    notes: str = ""
+    check: tuple[str, ...] = ()
+    k_T: float | None = None
+    k_M: float | None = None
+    torque_to_thrust: float | None = None
+    omega_max: float | None = None
+    motor_tau: float | None = None
+    rotor_inertia: float | None = None
+    yaw_damping: float | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.params, QuadrotorParameters):
+            raise TypeError(
+                f"params must be a QuadrotorParameters, got {type(self.params).__name__}"
+            )
+        for name in _ROTOR_FIELDS:
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, check_positive(value, f"{self.name}.{name}"))
+        if self.k_T is not None and self.k_M is not None:
+            ratio = self.k_M / self.k_T
+            if self.torque_to_thrust is None:
+                object.__setattr__(self, "torque_to_thrust", ratio)
+            elif not math.isclose(ratio, self.torque_to_thrust, rel_tol=1e-9):
+                raise ValueError(
+                    f"{self.name}: torque_to_thrust={self.torque_to_thrust!r} m disagrees with "
+                    f"k_M / k_T = {ratio!r} m"
+                )
+        object.__setattr__(self, "check", tuple(self.check))
+
+    def allocator(self) -> XConfigAllocator:
+        """Return the X-config allocator of this airframe (needs ``k_T`` and ``k_M``).
+
+        Returns
+        -------
+        XConfigAllocator
+            With this preset's ``k_T``, ``k_M`` (N/(rad/s)^2, N*m/(rad/s)^2) and arm length (m).
+
+        Raises
+        ------
+        ValueError
+            If the preset has no thrust or torque coefficient.
+        """
+        if self.k_T is None or self.k_M is None:
+            raise ValueError(
+                f"airframe {self.name!r} has no k_T/k_M (its source gives only "
+                "torque_to_thrust); build XConfigAllocator(k_T=..., k_M=..., arm_length=...) "
+                "with your own thrust coefficient"
+            )
+        return XConfigAllocator(k_T=self.k_T, k_M=self.k_M, arm_length=self.params.arm_length)
+
+
+def _read_table() -> dict[str, Any]:
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10: the same parser, as the tomli package
+        try:
+            import tomli as tomllib
+        except ModuleNotFoundError as exc:
+            raise ImportError(
+                "reading airframe presets on Python 3.10 needs the 'tomli' package "
+                "(pip install tomli); Python >= 3.11 has it built in as tomllib"
+            ) from exc
+    text = resources.files("quadsim").joinpath(_DATA_FILE).read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+def available_airframes() -> tuple[str, ...]:
+    """Names of the airframe presets, in the order of ``airframes.toml``.
+
+    Returns
+    -------
+    tuple of str
+        For example ``("spec_default", "crazyflie2", "bebop2", "f450", "mueller_dandrea")``.
+    """
+    return tuple(_read_table())
+
+
+def _derived_bounds(params: dict[str, Any], rotor: dict[str, Any]) -> dict[str, float]:
+    """``thrust_max`` / ``torque_max`` from the rotor constants where the preset omits them."""
+    if "k_T" not in rotor or "omega_max" not in rotor:
+        return {}
+    full = rotor["k_T"] * rotor["omega_max"] ** 2
+    arm = params.get("arm_length", QuadrotorParameters.arm_length)
+    derived = {
+        "thrust_max": _ROTOR_COUNT * full,
+        "torque_max": 2.0 * full * arm / math.sqrt(2.0),
+    }
+    return {key: value for key, value in derived.items() if key not in params}
+
+
+def load_airframe(name: str) -> Airframe:
+    """Load an airframe preset by name.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`available_airframes`.
+
+    Returns
+    -------
+    Airframe
+        Frozen, validated; ``load_airframe(name).params`` is what a model's ``params`` takes.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not a preset (the message lists the names).
+
+    Examples
+    --------
+    >>> frame = load_airframe("bebop2")
+    >>> frame.params.m, frame.motor_tau
+    (0.375, 0.03333333333333333)
+    """
+    table = _read_table()
+    if not isinstance(name, str) or name not in table:
+        listed = ", ".join(repr(key) for key in table)
+        raise ValueError(f"airframe must be one of {listed}; got {name!r}")
+    entry = table[name]
+    params = dict(entry.get("params", {}))
+    rotor = dict(entry.get("rotor", {}))
+    unknown = set(rotor) - set(_ROTOR_FIELDS)
+    if unknown:
+        raise ValueError(f"airframe {name!r}: unknown rotor fields {sorted(unknown)}")
+    params.update(_derived_bounds(params, rotor))
+    return Airframe(
+        name=name,
+        params=QuadrotorParameters(**params),
+        check=tuple(entry.get("check", ())),
+        **{key: entry.get(key, "") for key in _TEXT_FIELDS},
+        **rotor,
+    )

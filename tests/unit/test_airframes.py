@@ -1,0 +1,127 @@
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from quadsim import NonlinearQuadrotor, QuadrotorParameters
+from quadsim.airframes import Airframe, available_airframes, load_airframe
+
+PARAM_FIELDS = {f.name for f in dataclasses.fields(QuadrotorParameters)}
+ROTOR_FIELDS = {"k_T", "k_M", "torque_to_thrust", "omega_max", "motor_tau", "rotor_inertia"}
+
+
+def test_the_issue_presets_are_all_there():
+    assert available_airframes() == (
+        "spec_default",
+        "crazyflie2",
+        "bebop2",
+        "f450",
+        "mueller_dandrea",
+    )
+
+
+def test_spec_default_is_the_library_default():
+    frame = load_airframe("spec_default")
+    assert frame.params == QuadrotorParameters()
+    assert (frame.k_T, frame.k_M, frame.omega_max) == (7.5e-6, 1.2e-7, 1000.0)
+    alloc = frame.allocator()
+    np.testing.assert_array_equal(alloc.mix(np.full(4, 1000.0**2)), [30.0, 0.0, 0.0, 0.0])
+
+
+def test_bebop2_and_mueller_dandrea_figures_are_the_literatures():
+    bebop = load_airframe("bebop2")
+    assert (bebop.params.m, bebop.params.Jx, bebop.params.Jy, bebop.params.Jz) == (
+        0.375,
+        0.0014,
+        0.0013,
+        0.0025,
+    )
+    assert (bebop.k_T, bebop.k_M, bebop.omega_max) == (1.9e-6, 1.9e-8, 1200.0)
+    assert bebop.motor_tau == pytest.approx(1.0 / 30.0, rel=1e-15)
+    md = load_airframe("mueller_dandrea")
+    assert (md.params.m, md.params.arm_length, md.params.Jx, md.params.Jz) == (
+        0.5,
+        0.17,
+        3.2e-3,
+        5.5e-3,
+    )
+    assert (md.torque_to_thrust, md.motor_tau, md.rotor_inertia, md.yaw_damping) == (
+        1.69e-2,
+        0.015,
+        1.5e-5,
+        2.75e-3,
+    )
+    assert md.k_T is None
+    with pytest.raises(ValueError, match="no k_T"):
+        md.allocator()
+
+
+def test_crazyflie_coefficients_are_the_rpm_figures_converted():
+    frame = load_airframe("crazyflie2")
+    rpm_per_rad_s = 60.0 / (2.0 * math.pi)
+    assert frame.k_T == pytest.approx(3.16e-10 * rpm_per_rad_s**2, rel=2e-3)
+    assert frame.k_M == pytest.approx(7.94e-12 * rpm_per_rad_s**2, rel=2e-3)
+
+
+@pytest.mark.parametrize("name", available_airframes())
+def test_every_preset_is_sourced_flyable_and_consistent(name):
+    frame = load_airframe(name)
+    assert isinstance(frame, Airframe)
+    assert frame.name == name
+    assert frame.description and frame.source
+    assert set(frame.check) <= PARAM_FIELDS | ROTOR_FIELDS
+    # Enough thrust to hover, with margin for control.
+    assert frame.params.thrust_max > 1.5 * frame.params.hover_thrust
+    if frame.k_T is not None and frame.omega_max is not None:
+        full = frame.k_T * frame.omega_max**2
+        assert frame.params.thrust_max == pytest.approx(4 * full, rel=1e-12)
+        hover_speed = math.sqrt(frame.params.hover_thrust / (4 * frame.k_T))
+        assert hover_speed < frame.omega_max
+    if frame.k_T is not None and frame.k_M is not None:
+        assert frame.torque_to_thrust == pytest.approx(frame.k_M / frame.k_T, rel=1e-12)
+    # The model flies it: hover is an equilibrium.
+    model = NonlinearQuadrotor(np.zeros(12), params=frame.params)
+    for _ in range(50):
+        model.run_step([model.hover_thrust, 0.0, 0.0, 0.0])
+    assert np.max(np.abs(model.current_state)) < 1e-12
+
+
+def test_derived_torque_bound_is_the_x_frame_roll_authority():
+    frame = load_airframe("f450")
+    alloc = frame.allocator()
+    w2 = frame.omega_max**2
+    roll = alloc.mix(np.array([0.0, w2, w2, 0.0]))[1]
+    assert frame.params.torque_max == pytest.approx(roll, rel=1e-12)
+
+
+def test_presets_are_frozen_and_fresh():
+    frame = load_airframe("bebop2")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        frame.k_T = 1.0  # type: ignore[misc]
+    assert load_airframe("bebop2") == frame
+
+
+@pytest.mark.parametrize("bad", ["Crazyflie", "", "hummingbird", 3, None])
+def test_unknown_name_lists_the_presets(bad):
+    with pytest.raises(ValueError, match=r"spec_default.*crazyflie2.*mueller_dandrea"):
+        load_airframe(bad)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "exc", "match"),
+    [
+        ({"k_T": 0.0}, ValueError, "k_T must be > 0"),
+        ({"k_M": -1e-8}, ValueError, "k_M must be > 0"),
+        ({"omega_max": float("inf")}, ValueError, "omega_max must be finite"),
+        ({"motor_tau": float("nan")}, ValueError, "motor_tau must be finite"),
+        ({"rotor_inertia": "1e-5"}, TypeError, "rotor_inertia must be a real number"),
+        ({"yaw_damping": 0.0}, ValueError, "yaw_damping must be > 0"),
+        ({"k_T": 1e-5, "k_M": 1e-7, "torque_to_thrust": 0.02}, ValueError, "disagrees"),
+        ({"params": {"m": 1.0}}, TypeError, "params must be a QuadrotorParameters"),
+    ],
+)
+def test_bad_rotor_constants_are_refused(kwargs, exc, match):
+    kwargs = {"params": QuadrotorParameters(), **kwargs}
+    with pytest.raises(exc, match=match):
+        Airframe(name="test", **kwargs)
