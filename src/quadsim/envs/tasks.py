@@ -17,14 +17,20 @@ from quadsim.damage.events import MotorEfficiencyDecay, RotorDamageEvent, RotorL
 from quadsim.damage.profile import DamageProfile
 from quadsim.envs.quadrotor import NonlinearQuadrotorEnv, TerminationReason
 from quadsim.params import QuadrotorParameters
-from quadsim.state import STATE_INDEX, STATE_SIZE
+from quadsim.state import STATE_SIZE
 
 __all__ = [
+    "HOVER_START_SPREAD",
+    "RECOVERY_START_SPREAD",
     "TASK_OBSERVATION_NAMES",
     "QuadrotorFaultRecoveryEnv",
     "QuadrotorHoverEnv",
     "RewardWeights",
     "SafeSet",
+    "draw_fault",
+    "draw_start_state",
+    "task_observation",
+    "task_reward_terms",
 ]
 
 TASK_OBSERVATION_NAMES: tuple[str, ...] = (
@@ -88,6 +94,90 @@ class SafeSet:
         )
 
 
+HOVER_START_SPREAD = (1.0, 0.5, 0.2, 0.5)
+"""Half-widths of the hover task's uniform start distribution: position (m), velocity (m/s),
+roll and pitch (rad), body rates (rad/s); yaw is uniform on (-pi, pi)."""
+
+RECOVERY_START_SPREAD = (0.2, 0.1, 0.05, 0.1)
+"""Half-widths of the fault-recovery task's start distribution (as :data:`HOVER_START_SPREAD`)."""
+
+
+def draw_start_state(rng: np.random.Generator, target: np.ndarray, spread: tuple) -> np.ndarray:
+    """Draw a start state near ``target`` (NED, m), uniform with the half-widths ``spread``.
+
+    Draws, in order: position offset (3), velocity (3), roll and pitch (2), yaw (1), rates (3).
+    Returns a (12,) state.
+    """
+    pos, vel, tilt, rate = spread
+    x0 = np.zeros(STATE_SIZE)
+    x0[0:3] = target + rng.uniform(-pos, pos, 3)
+    x0[3:6] = rng.uniform(-vel, vel, 3)
+    x0[6:8] = rng.uniform(-tilt, tilt, 2)
+    x0[8] = rng.uniform(-np.pi, np.pi)
+    x0[9:12] = rng.uniform(-rate, rate, 3)
+    return x0
+
+
+def draw_fault(rng: np.random.Generator, kinds: tuple[str, ...]) -> tuple[DamageProfile, dict]:
+    """Draw one rotor fault: kind from ``kinds``, rotor, time U(0.5, 2.0) s, then its size.
+
+    Returns the one-event profile and a description of the fault.
+    """
+    kind = kinds[int(rng.integers(len(kinds)))]
+    rotor = int(rng.integers(4))
+    time = float(rng.uniform(0.5, 2.0))
+    label = f"m{rotor + 1}_{kind}"
+    fault: dict[str, Any] = {"kind": kind, "rotor_id": rotor, "time": time}
+    if kind == "partial":
+        fault["mu"] = float(rng.uniform(0.5, 0.9))
+        event = RotorDamageEvent(time, rotor, label=label, mu=fault["mu"])
+    elif kind == "wear":
+        fault["tau"] = float(rng.uniform(1.0, 4.0))
+        fault["mu_floor"] = float(rng.uniform(0.4, 0.8))
+        event = MotorEfficiencyDecay(
+            time, rotor, label=label, tau=fault["tau"], mu_floor=fault["mu_floor"]
+        )
+    else:
+        event = RotorLossEvent(time, rotor, label=label)
+    return DamageProfile([event]), fault
+
+
+def task_observation(states: np.ndarray, target: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Task observations of states (..., 12): float32 (..., 13), clipped to ``[-high, high]``."""
+    psi = states[..., 8:9]
+    raw = np.concatenate(
+        [states[..., 0:3] - target, states[..., 3:8], np.sin(psi), np.cos(psi), states[..., 9:12]],
+        axis=-1,
+    )
+    return np.clip(raw, -high, high).astype(np.float32)
+
+
+def task_reward_terms(
+    states: np.ndarray,
+    actions: np.ndarray,
+    terminated: Any,
+    target: np.ndarray,
+    weights: RewardWeights,
+) -> dict[str, np.ndarray]:
+    """Compute the reward terms for states (..., 12) after actions (..., 4) (clipped to [-1, 1]).
+
+    Returns arrays of the leading shape; the reward is their sum in this order.
+    """
+    w = weights
+    error = states[..., 0:3] - target
+    a = np.clip(actions, -1.0, 1.0)
+    omega = states[..., 9:12]
+    shape = states.shape[:-1]
+    return {
+        "alive": np.full(shape, w.alive),
+        "position": -w.position * np.sqrt(np.sum(error * error, axis=-1)),
+        "attitude": -w.attitude * (states[..., 6] ** 2 + states[..., 7] ** 2),
+        "rates": -w.rates * np.sum(omega * omega, axis=-1),
+        "action": -w.action * np.sum(a * a, axis=-1),
+        "termination": np.where(terminated, -w.termination, 0.0),
+    }
+
+
 def _instance_or_default(value: Any, cls: type, name: str) -> Any:
     if value is None:
         return cls()
@@ -135,46 +225,33 @@ class _TaskEnv(gym.Env):
 
     # ------------------------------------------------------------------ mapping
     def action_to_virtual(self, action: Any) -> np.ndarray:
-        """Map a normalised action in [-1, 1]^4 to ``[T, tau_x, tau_y, tau_z]`` (N, N*m).
+        """Map normalised actions (..., 4) in [-1, 1] to ``[T, tau_x, tau_y, tau_z]`` (N, N*m).
 
         ``T = hover_thrust + a_0 * span`` with ``span = min(hover - thrust_min, thrust_max -
         hover)``; ``tau_i = a_i * torque_scale_i``. Actions outside [-1, 1] are clipped.
         """
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(4), -1.0, 1.0)
-        return np.array(
-            [self._params.hover_thrust + a[0] * self._thrust_span, *(a[1:] * self._torque_scale)]
-        )
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        out = np.empty(a.shape)
+        out[..., 0] = self._params.hover_thrust + a[..., 0] * self._thrust_span
+        out[..., 1:] = a[..., 1:] * self._torque_scale
+        return out
 
     def _observe(self, state: np.ndarray) -> np.ndarray:
-        psi = state[STATE_INDEX["psi"]]
-        raw = np.concatenate(
-            [state[0:3] - self._target, state[3:8], [np.sin(psi), np.cos(psi)], state[9:12]]
-        )
-        high = self.observation_space.high
-        return np.clip(raw, -high, high).astype(np.float32)
+        return task_observation(state, self._target, self.observation_space.high)
 
-    def _outside_safe_set(self, state: np.ndarray) -> bool:
+    def outside_safe_set(self, states: np.ndarray) -> np.ndarray:
+        """Whether states (..., 12) are outside the safe set (bool of the leading shape)."""
         s = self._safe
-        return bool(
-            np.any(np.abs(state[0:3] - self._target) > s.position)
-            or np.any(np.abs(state[3:6]) > s.speed)
-            or np.any(np.abs(state[6:8]) > s.tilt)
-            or np.any(np.abs(state[9:12]) > s.rate)
+        return (
+            np.any(np.abs(states[..., 0:3] - self._target) > s.position, axis=-1)
+            | np.any(np.abs(states[..., 3:6]) > s.speed, axis=-1)
+            | np.any(np.abs(states[..., 6:8]) > s.tilt, axis=-1)
+            | np.any(np.abs(states[..., 9:12]) > s.rate, axis=-1)
         )
 
     # ------------------------------------------------------------------ episode
-    def _start_state(self) -> np.ndarray:
-        rng = self.np_random
-        x0 = np.zeros(STATE_SIZE)
-        x0[0:3] = self._target + rng.uniform(-1.0, 1.0, 3)
-        x0[3:6] = rng.uniform(-0.5, 0.5, 3)
-        x0[6:8] = rng.uniform(-0.2, 0.2, 2)
-        x0[8] = rng.uniform(-np.pi, np.pi)
-        x0[9:12] = rng.uniform(-0.5, 0.5, 3)
-        return x0
-
-    def _episode_profile(self) -> DamageProfile | None:
-        return None
+    _start_spread: tuple = HOVER_START_SPREAD
+    _fault_kinds: tuple[str, ...] = ()
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -183,14 +260,14 @@ class _TaskEnv(gym.Env):
         if options:
             raise ValueError(f"options: this task env takes none, got keys {sorted(options)}")
         super().reset(seed=seed)
-        x0 = self._start_state()
-        profile = self._episode_profile()
+        x0 = draw_start_state(self.np_random, self._target, self._start_spread)
+        profile = None
+        extra: dict[str, Any] = {}
+        if self._fault_kinds:
+            profile, extra["fault"] = draw_fault(self.np_random, self._fault_kinds)
         state, info = self._sim.reset(options={"initial_state": x0, "damage_profile": profile})
-        info.update(self._episode_info())
+        info.update(extra)
         return self._observe(state), info
-
-    def _episode_info(self) -> dict[str, Any]:
-        return {}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Advance one step; the reward is the sum of ``info["reward_terms"]``."""
@@ -198,24 +275,22 @@ class _TaskEnv(gym.Env):
         if a.size != 4 or not np.isfinite(a).all():
             raise ValueError(f"action must be 4 finite numbers in [-1, 1], got {action!r}")
         state, _, terminated, truncated, info = self._sim.step(self.action_to_virtual(a))
-        if not terminated and self._outside_safe_set(state):
+        if not terminated and self.outside_safe_set(state):
             terminated = True
             truncated = False
             info["termination"] = TerminationReason.LEFT_SAFE_BOX.value
-        w = self._weights
-        error = state[0:3] - self._target
-        a_clip = np.clip(a.reshape(4), -1.0, 1.0)
         terms = {
-            "alive": w.alive,
-            "position": -w.position * float(np.linalg.norm(error)),
-            "attitude": -w.attitude * float(state[6] ** 2 + state[7] ** 2),
-            "rates": -w.rates * float(np.dot(state[9:12], state[9:12])),
-            "action": -w.action * float(np.dot(a_clip, a_clip)),
-            "termination": -w.termination if terminated else 0.0,
+            key: float(value)
+            for key, value in task_reward_terms(
+                state, a.reshape(4), terminated, self._target, self._weights
+            ).items()
         }
         info["reward_terms"] = terms
-        info["position_error"] = float(np.linalg.norm(error))
-        reward = sum(terms.values())
+        error = state[0:3] - self._target
+        info["position_error"] = float(np.sqrt(np.sum(error * error, axis=-1)))
+        reward = 0.0
+        for value in terms.values():
+            reward = reward + value
         return self._observe(state), reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
@@ -284,7 +359,7 @@ class QuadrotorFaultRecoveryEnv(_TaskEnv):
     ============  ==============================================================================
     """
 
-    _KINDS = ("partial", "wear")
+    _start_spread = RECOVERY_START_SPREAD
 
     def __init__(self, *, include_complete_loss: bool = False, **kwargs: Any) -> None:
         if not isinstance(include_complete_loss, bool):
@@ -292,39 +367,6 @@ class QuadrotorFaultRecoveryEnv(_TaskEnv):
                 f"include_complete_loss must be a bool, got {type(include_complete_loss).__name__}"
             )
         super().__init__(**kwargs)
-        self._kinds = (*self._KINDS, "loss") if include_complete_loss else self._KINDS
-        self._fault: dict[str, Any] = {}
-
-    def _start_state(self) -> np.ndarray:
-        rng = self.np_random
-        x0 = np.zeros(STATE_SIZE)
-        x0[0:3] = self._target + rng.uniform(-0.2, 0.2, 3)
-        x0[3:6] = rng.uniform(-0.1, 0.1, 3)
-        x0[6:8] = rng.uniform(-0.05, 0.05, 2)
-        x0[8] = rng.uniform(-np.pi, np.pi)
-        x0[9:12] = rng.uniform(-0.1, 0.1, 3)
-        return x0
-
-    def _episode_profile(self) -> DamageProfile:
-        rng = self.np_random
-        kind = self._kinds[int(rng.integers(len(self._kinds)))]
-        rotor = int(rng.integers(4))
-        time = float(rng.uniform(0.5, 2.0))
-        label = f"m{rotor + 1}_{kind}"
-        if kind == "partial":
-            mu = float(rng.uniform(0.5, 0.9))
-            event = RotorDamageEvent(time, rotor, label=label, mu=mu)
-            self._fault = {"kind": kind, "rotor_id": rotor, "time": time, "mu": mu}
-        elif kind == "wear":
-            tau = float(rng.uniform(1.0, 4.0))
-            floor = float(rng.uniform(0.4, 0.8))
-            event = MotorEfficiencyDecay(time, rotor, label=label, tau=tau, mu_floor=floor)
-            self._fault = {"kind": kind, "rotor_id": rotor, "time": time, "tau": tau,
-                           "mu_floor": floor}  # fmt: skip
-        else:
-            event = RotorLossEvent(time, rotor, label=label)
-            self._fault = {"kind": kind, "rotor_id": rotor, "time": time}
-        return DamageProfile([event])
-
-    def _episode_info(self) -> dict[str, Any]:
-        return {"fault": dict(self._fault)}
+        self._fault_kinds = ("partial", "wear", "loss") if include_complete_loss else (
+            "partial", "wear",
+        )  # fmt: skip

@@ -1,0 +1,492 @@
+"""Native Gymnasium vector environments: N quadrotors stepped by compiled batch kernels.
+
+``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` builds them for
+``NonlinearQuadrotor-v0``, ``QuadrotorHover-v0`` and ``QuadrotorFaultRecovery-v0``. Each is equal,
+sub-env by sub-env, to ``gym.make_vec(..., vectorization_mode="sync")`` with the same seeds
+(tests pin it): observations, rewards, flags and infos.
+
+How a step runs: the actions are converted to rotor commands by one threaded kernel; the
+sub-envs that need no rotor path (virtual action, healthy rotors, nothing saturating, no damage
+event in the step) advance together through the vectorised kernel
+:func:`quadsim._batch_kernels.advance_batch`; damaged or saturating sub-envs advance through
+:func:`quadsim._batch_kernels.advance_rotor_batch` (the single env's piece kernel, once per
+sub-env); a sub-env with a damage event inside the step is integrated piece by piece by its
+:class:`~quadsim.envs.rotor_path.RotorPath`, exactly as the single env does.
+
+Autoreset: Gymnasium 1.x ``NEXT_STEP`` mode. A sub-env that terminated or truncated is reset by
+the next ``step`` call, which ignores its action and returns its first observation with reward
+0 and both flags False.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from quadsim import _batch_kernels, _kernels
+from quadsim.damage.profile import DamageProfile
+from quadsim.envs.quadrotor import NonlinearQuadrotorEnv, TerminationReason
+from quadsim.envs.rotor_path import RotorPath
+from quadsim.envs.tasks import (
+    QuadrotorFaultRecoveryEnv,
+    QuadrotorHoverEnv,
+    draw_fault,
+    draw_start_state,
+    task_observation,
+    task_reward_terms,
+)
+from quadsim.state import CONTROL_SIZE, STATE_SIZE
+
+__all__ = [
+    "NonlinearQuadrotorVectorEnv",
+    "QuadrotorFaultRecoveryVectorEnv",
+    "QuadrotorHoverVectorEnv",
+]
+
+_REASONS = {
+    _kernels.STATUS_GIMBAL_LOCK: TerminationReason.GIMBAL_LOCK.value,
+    _kernels.STATUS_NON_FINITE: TerminationReason.NON_FINITE.value,
+}
+_EMPTY_HISTORY = np.empty((0, 0, STATE_SIZE))
+
+
+def _check_num_envs(num_envs: Any) -> int:
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
+        raise TypeError(f"num_envs must be an int, got {type(num_envs).__name__}")
+    if num_envs < 1:
+        raise ValueError(f"num_envs must be >= 1, got {num_envs!r}")
+    return int(num_envs)
+
+
+class _Fleet:
+    """The physics of N sub-envs: states, step counts, rotor paths; the step of a subset.
+
+    A prototype :class:`NonlinearQuadrotorEnv` validates the arguments and supplies the
+    constants (parameters, mixer, bounds), so the vector env accepts exactly the single env's
+    arguments and means the same by them.
+    """
+
+    def __init__(self, num_envs: int, proto: NonlinearQuadrotorEnv, callback: Any) -> None:
+        self.n = num_envs
+        self.proto = proto
+        self.dt = proto._dt
+        self.n_steps = proto._n_steps
+        self.virtual = proto._virtual
+        self.unmix = proto._unmix
+        self.mix = proto._mix
+        self.w2_min, self.w2_max = proto._w2_min, proto._w2_max
+        self.method = proto._method_id
+        self.params = proto._param_array.reshape(1, -1)
+        self.n_rotors = proto._n_rotors
+        self.x = np.empty((num_envs, STATE_SIZE))
+        self.k = np.zeros(num_envs, dtype=np.int64)
+        self.paths = [RotorPath(self.n_rotors, callback) for _ in range(num_envs)]
+        self.damage = np.empty((num_envs, _kernels.DAMAGE_ROWS, self.n_rotors))
+        self.any_damage = False
+        self.w2 = np.empty((num_envs, self.n_rotors))
+        self.w2_sat = np.empty((num_envs, self.n_rotors))
+        self.flags = np.empty(num_envs, dtype=np.int64)
+
+    def reset(self, index: int, x0: np.ndarray, profile: DamageProfile | None) -> None:
+        """Start sub-env ``index`` again at ``x0`` with ``profile`` (validated first)."""
+        self.paths[index].reset(profile)
+        self.x[index] = x0
+        self.k[index] = 0
+        self.damage[index] = self.paths[index].rows
+        self.any_damage = any(path.active for path in self.paths)
+
+    def commands(self, actions: np.ndarray) -> np.ndarray:
+        """Rotor commands of every sub-env; return the per-env saturation flags (bool)."""
+        _batch_kernels.commands_to_rotors_batch(
+            actions, self.virtual, self.unmix, self.w2_min, self.w2_max, self.w2, self.w2_sat,
+            self.flags,
+        )  # fmt: skip
+        bad = np.flatnonzero(self.flags == _kernels.STATUS_BAD_INPUT)
+        if bad.size:
+            raise ValueError(
+                f"actions must be finite, got {actions[bad[0]].tolist()!r} for sub-env {bad[0]}"
+            )
+        return self.flags == 1
+
+    def _advance(self, x: np.ndarray, u: np.ndarray, status: np.ndarray, done: np.ndarray) -> None:
+        """One fast-path step of the rows of ``x`` (virtual controls ``u`` (1, m, 4))."""
+        many = x.shape[0] > _batch_kernels.CHUNK
+        kernel = _batch_kernels.advance_batch if many else _batch_kernels.advance_batch_serial
+        kernel(x, u, self.params, self.dt, self.method, 1, status, done, _EMPTY_HISTORY)
+
+    def step(self, virtual: np.ndarray, stepped: np.ndarray) -> dict[str, Any]:
+        """Advance the sub-envs where ``stepped`` is True by one step of ``dt``.
+
+        ``virtual`` (N, 4) are the commands (virtual or rotor, per the action mode). Returns
+        per-env arrays: ``status``, ``u_eff``, ``w2_eff``, ``saturated``, ``mu_end``, ``fired``
+        (a dict index -> list of events), ``active`` (damage on).
+        """
+        n = self.n
+        saturated = self.commands(virtual)
+        t_prev = self.k * self.dt
+        t_next = (self.k + 1) * self.dt
+        fired: dict[int, list] = {}
+        cuts: dict[int, list[float]] = {}
+        healthy = np.ones(n, dtype=bool)
+        active = np.zeros(n, dtype=bool)
+        if self.any_damage:
+            for i in np.flatnonzero(stepped):
+                path = self.paths[i]
+                if not path.active:
+                    continue
+                active[i] = True
+                f, c = path.begin(float(t_prev[i]), float(t_next[i]))
+                if f:
+                    fired[i] = list(f)
+                    self.damage[i] = path.rows
+                if c:
+                    cuts[i] = c
+                healthy[i] = path.healthy
+        no_cuts = np.ones(n, dtype=bool)
+        no_cuts[list(cuts)] = False
+        direct = stepped & healthy & ~saturated & no_cuts
+        if not self.virtual:
+            direct[:] = False
+        rotor = stepped & ~direct & no_cuts
+
+        status = np.zeros(n, dtype=np.int8)
+        if direct.all():
+            # Every sub-env on the fast path: no gathering, the kernel works in place on a copy.
+            out = self.x.copy()
+            done = np.zeros(n, dtype=np.int64)
+            self._advance(out, virtual.reshape(1, n, CONTROL_SIZE), status, done)
+            u_eff = virtual.copy()
+            w2_eff = self.w2.copy()
+        else:
+            out = self.x.copy()
+            u_eff = np.zeros((n, CONTROL_SIZE))
+            w2_eff = np.zeros((n, self.n_rotors))
+            if direct.any():
+                idx = np.flatnonzero(direct)
+                xs = np.ascontiguousarray(self.x[idx])
+                us = np.ascontiguousarray(virtual[idx]).reshape(1, idx.size, CONTROL_SIZE)
+                st = np.zeros(idx.size, dtype=np.int8)
+                self._advance(xs, us, st, np.zeros(idx.size, dtype=np.int64))
+                out[idx] = xs
+                status[idx] = st
+                u_eff[idx] = virtual[idx]
+                w2_eff[idx] = self.w2[idx]
+        if rotor.any():
+            rows = np.flatnonzero(rotor)
+            _batch_kernels.advance_rotor_batch(
+                self.x, self.w2_sat, t_prev, t_next, self.params, self.mix, self.damage,
+                self.method, rows, out, status, w2_eff, u_eff,
+            )  # fmt: skip
+        work = np.empty((5, STATE_SIZE))
+        u_work = np.empty(CONTROL_SIZE)
+        for i, c in cuts.items():
+            path = self.paths[i]
+            _kernels.effective_mix_into(
+                self.w2_sat[i], t_prev[i], self.mix, path.rows, w2_eff[i], u_eff[i]
+            )
+            st, f = path.integrate(
+                self.x[i], out[i], self.w2_sat[i], float(t_prev[i]), float(t_next[i]), c,
+                self.params[0], self.mix, self.method, work, u_work,
+            )  # fmt: skip
+            status[i] = st
+            if f:
+                fired.setdefault(i, []).extend(f)
+            self.damage[i] = path.rows
+        mu_end = np.ones((n, self.n_rotors))
+        for i in np.flatnonzero(active):
+            path = self.paths[i]
+            f = path.end(float(t_next[i]))
+            if f:
+                fired.setdefault(i, []).extend(f)
+                self.damage[i] = path.rows
+            mu_end[i] = path.mu_at(float(t_next[i]))
+        ok = stepped & (status == _kernels.STATUS_OK)
+        if ok.all():
+            self.x = out
+            self.k += 1
+        else:
+            self.x[ok] = out[ok]
+            self.k[ok] += 1
+        return {
+            "status": status,
+            "u_eff": u_eff,
+            "w2_eff": w2_eff,
+            "saturated": saturated,
+            "mu_end": mu_end,
+            "fired": fired,
+            "active": active,
+            "t_next": t_next,
+        }
+
+
+class _FleetVectorEnv(gym.vector.VectorEnv):
+    """Autoreset (NEXT_STEP) and info assembly shared by the quadsim vector envs."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
+
+    def _init_spaces(self, single_obs: gym.Space, single_action: gym.Space) -> None:
+        self.single_observation_space = single_obs
+        self.single_action_space = single_action
+        self.observation_space = batch_space(single_obs, self.num_envs)
+        self.action_space = batch_space(single_action, self.num_envs)
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._ended = np.zeros(self.num_envs, dtype=bool)
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        shape = (self.num_envs, *self.single_action_space.shape)
+        try:
+            arr = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise TypeError(f"actions must be a real array of shape {shape}") from exc
+        if arr.shape != shape:
+            raise ValueError(f"actions must have shape {shape}, got {arr.shape}")
+        finite = np.isfinite(arr).all(axis=1)
+        if not finite.all():
+            i = int(np.flatnonzero(~finite)[0])
+            raise ValueError(f"actions must be finite, got {arr[i].tolist()!r} for sub-env {i}")
+        return np.ascontiguousarray(arr)
+
+    def _seed_generators(self, seed: int | list | None) -> None:
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, int | np.integer):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed must be an int or {self.num_envs} seeds, got {len(seeds)}")
+        self._rngs = [seeding.np_random(s)[0] for s in seeds]
+
+    @staticmethod
+    def _masked(values: np.ndarray, mask: np.ndarray, info: dict, key: str) -> None:
+        """Store ``values`` under ``key`` with its ``_key`` mask; unmasked rows hold 0 / None."""
+        if mask.any():
+            out = np.array(values, copy=True)
+            out[~mask] = None if out.dtype == object else 0
+            info[key] = out
+            info[f"_{key}"] = mask.copy()
+
+    def _physics_info(self, res: dict[str, Any], stepped: np.ndarray, info: dict) -> None:
+        n = self.num_envs
+        self._masked(res["u_eff"], stepped, info, "u_virtual_eff")
+        self._masked(np.where(stepped, res["saturated"], False), stepped, info, "saturated")
+        active = res["active"]
+        if active.any():
+            self._masked(res["mu_end"], active, info, "damage_state")
+            self._masked(self._fleet.w2.copy(), active, info, "omega2_cmd")
+            self._masked(res["w2_eff"], active, info, "omega2_eff")
+        if res["fired"]:
+            names = np.full(n, None, dtype=object)
+            mask = np.zeros(n, dtype=bool)
+            for i, events in res["fired"].items():
+                if stepped[i]:
+                    names[i] = [event.name for event in events]
+                    mask[i] = True
+            self._masked(names, mask, info, "damage_events_triggered")
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing to release: no worker processes or windows."""
+
+
+class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
+    """``NonlinearQuadrotor-v0`` for N sub-envs at once (see the module docstring).
+
+    Parameters
+    ----------
+    num_envs : int
+        Number of sub-envs (>= 1).
+    **kwargs
+        The single env's arguments (:class:`~quadsim.envs.NonlinearQuadrotorEnv`), shared by
+        every sub-env; ``reward_fn`` and ``render_mode`` are not supported here.
+
+    Notes
+    -----
+    ``reset(options=...)`` takes ``"initial_state"`` ((12,) or (N, 12)), ``"damage_profile"``
+    (one profile, or a list of N, ``None`` for none) and ``"reset_mask"`` ((N,) bool: reset
+    only those sub-envs). Observations are float64 (N, 12); infos are dicts of arrays with
+    ``_key`` masks, as Gymnasium's own vector envs give them.
+    """
+
+    def __init__(self, num_envs: int, **kwargs: Any) -> None:
+        self.num_envs = _check_num_envs(num_envs)
+        for unsupported in ("reward_fn", "render_mode"):
+            if kwargs.get(unsupported) is not None:
+                raise ValueError(f"{unsupported} is not supported by the vector env")
+        proto = NonlinearQuadrotorEnv(**kwargs)
+        self._x0 = proto._x0.copy()
+        self._profile = proto._profile
+        self._fleet = _Fleet(self.num_envs, proto, kwargs.get("damage_event_callback"))
+        self._init_spaces(proto.observation_space, proto.action_space)
+        for i in range(self.num_envs):
+            self._fleet.reset(i, self._x0, self._profile)
+        self._seed_generators(None)
+
+    def reset(
+        self, *, seed: int | list | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset all sub-envs (or those of ``options["reset_mask"]``); return ``(obs, info)``."""
+        options = {} if options is None else dict(options)
+        unknown = sorted(set(options) - {"damage_profile", "initial_state", "reset_mask"})
+        if unknown:
+            raise ValueError(
+                f"options: unknown key(s) {unknown}; expected 'damage_profile', "
+                "'initial_state', 'reset_mask'"
+            )
+        n = self.num_envs
+        mask = np.asarray(options.get("reset_mask", np.ones(n, dtype=bool)))
+        if mask.shape != (n,) or mask.dtype != np.bool_:
+            raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},)")
+        x0 = np.broadcast_to(
+            np.asarray(options.get("initial_state", self._x0), dtype=np.float64), (n, STATE_SIZE)
+        )
+        if not np.isfinite(x0).all():
+            raise ValueError("options['initial_state'] must be finite")
+        profiles = options.get("damage_profile", self._profile)
+        if not isinstance(profiles, list | tuple):
+            profiles = [profiles] * n
+        if len(profiles) != n:
+            raise ValueError(f"options['damage_profile'] must be one profile or {n}")
+        for profile in profiles:
+            if profile is not None and not isinstance(profile, DamageProfile):
+                raise TypeError(
+                    "options['damage_profile'] must hold DamageProfile or None, got "
+                    f"{type(profile).__name__}"
+                )
+        self._seed_generators(seed)
+        for i in np.flatnonzero(mask):
+            self._fleet.reset(i, x0[i], profiles[i])
+            self._autoreset[i] = False
+            self._ended[i] = False
+        return self._fleet.x.copy(), {"time": np.zeros(n), "_time": mask.copy()}
+
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every sub-env (autoresetting the ones that ended on the previous step)."""
+        commands = self._check_actions(actions)
+        fleet = self._fleet
+        n = self.num_envs
+        resetting = self._autoreset.copy()
+        stepped = ~resetting
+        res = fleet.step(commands, stepped)
+        terminated = stepped & (res["status"] != _kernels.STATUS_OK)
+        truncated = stepped & ~terminated & (fleet.k >= fleet.n_steps)
+        info: dict[str, Any] = {}
+        time = np.where(stepped, res["t_next"], 0.0)
+        info["time"], info["_time"] = time, np.ones(n, dtype=bool)
+        self._physics_info(res, stepped, info)
+        if terminated.any():
+            reasons = np.full(n, None, dtype=object)
+            for i in np.flatnonzero(terminated):
+                reasons[i] = _REASONS[int(res["status"][i])]
+            self._masked(reasons, terminated, info, "termination")
+        for i in np.flatnonzero(resetting):
+            fleet.reset(i, self._x0, self._profile)
+        self._autoreset = terminated | truncated
+        return fleet.x.copy(), np.zeros(n), terminated, truncated, info
+
+
+class _TaskVectorEnv(_FleetVectorEnv):
+    """Shared machinery of the task vector envs (see :class:`QuadrotorHoverVectorEnv`)."""
+
+    _single_class: type = QuadrotorHoverEnv
+
+    def __init__(self, num_envs: int, **kwargs: Any) -> None:
+        self.num_envs = _check_num_envs(num_envs)
+        if kwargs.get("render_mode") is not None:
+            raise ValueError("render_mode is not supported by the vector env")
+        self._proto = self._single_class(**kwargs)
+        sim = self._proto.sim
+        self._fleet = _Fleet(self.num_envs, sim, None)
+        self._init_spaces(self._proto.observation_space, self._proto.action_space)
+        self._seed_generators(None)
+        self._faults: list[dict] = [{} for _ in range(self.num_envs)]
+        for i in range(self.num_envs):
+            self._start(i)
+
+    def _start(self, i: int) -> dict[str, Any]:
+        proto = self._proto
+        x0 = draw_start_state(self._rngs[i], proto._target, proto._start_spread)
+        profile = None
+        info: dict[str, Any] = {"time": 0.0}
+        if proto._fault_kinds:
+            profile, fault = draw_fault(self._rngs[i], proto._fault_kinds)
+            info["fault"] = fault
+        self._fleet.reset(i, x0, profile)
+        return info
+
+    def _observe(self) -> np.ndarray:
+        p = self._proto
+        return task_observation(self._fleet.x, p._target, p.observation_space.high)
+
+    def reset(
+        self, *, seed: int | list | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every sub-env from start states drawn from its own seeded generator."""
+        if options:
+            raise ValueError(f"options: this task env takes none, got keys {sorted(options)}")
+        self._seed_generators(seed)
+        info: dict[str, Any] = {}
+        for i in range(self.num_envs):
+            info = self._add_info(info, self._start(i), i)
+        self._autoreset[:] = False
+        return self._observe(), info
+
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every sub-env (autoresetting the ones that ended on the previous step)."""
+        a = self._check_actions(actions)
+        p = self._proto
+        fleet = self._fleet
+        n = self.num_envs
+        resetting = self._autoreset.copy()
+        stepped = ~resetting
+        virtual = p.action_to_virtual(a)
+        res = fleet.step(np.ascontiguousarray(virtual), stepped)
+        physics_end = stepped & (res["status"] != _kernels.STATUS_OK)
+        outside = stepped & ~physics_end & p.outside_safe_set(fleet.x)
+        terminated = physics_end | outside
+        truncated = stepped & ~terminated & (fleet.k >= fleet.n_steps)
+        info: dict[str, Any] = {}
+        info["time"], info["_time"] = np.where(stepped, res["t_next"], 0.0), np.ones(n, bool)
+        self._physics_info(res, stepped, info)
+        if terminated.any():
+            reasons = np.full(n, None, dtype=object)
+            for i in np.flatnonzero(physics_end):
+                reasons[i] = _REASONS[int(res["status"][i])]
+            for i in np.flatnonzero(outside):
+                reasons[i] = TerminationReason.LEFT_SAFE_BOX.value
+            self._masked(reasons, terminated, info, "termination")
+        terms = task_reward_terms(fleet.x, a, terminated, p._target, p._weights)
+        reward = np.zeros(n)
+        for value in terms.values():
+            reward = reward + value
+        reward = np.where(stepped, reward, 0.0)
+        if stepped.any():
+            info["reward_terms"] = {key: np.where(stepped, v, 0.0) for key, v in terms.items()}
+            info["reward_terms"].update({f"_{key}": stepped.copy() for key in terms})
+            info["_reward_terms"] = stepped.copy()
+        error = fleet.x[:, 0:3] - p._target
+        self._masked(np.sqrt(np.sum(error * error, axis=-1)), stepped, info, "position_error")
+        for i in np.flatnonzero(resetting):
+            info = self._add_info(info, self._start(i), i)
+        self._autoreset = terminated | truncated
+        return self._observe(), reward, terminated, truncated, info
+
+
+class QuadrotorHoverVectorEnv(_TaskVectorEnv):
+    """``QuadrotorHover-v0`` for N sub-envs (the env card of :class:`QuadrotorHoverEnv`)."""
+
+    _single_class = QuadrotorHoverEnv
+
+
+class QuadrotorFaultRecoveryVectorEnv(_TaskVectorEnv):
+    """``QuadrotorFaultRecovery-v0`` for N sub-envs (see :class:`QuadrotorFaultRecoveryEnv`)."""
+
+    _single_class = QuadrotorFaultRecoveryEnv
