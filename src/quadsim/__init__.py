@@ -25,6 +25,13 @@ from quadsim.dynamics.euler6dof import (
     quadrotor_ode_6dof,
     rotation_body_to_earth,
 )
+from quadsim.dynamics.quaternion import (
+    euler_state_to_quaternion_state,
+    euler_to_quaternion,
+    quaternion_ode_6dof,
+    quaternion_state_to_euler_state,
+    quaternion_to_euler,
+)
 from quadsim.envs import (
     NonlinearQuadrotorEnv,
     QuadrotorFaultRecoveryEnv,
@@ -34,6 +41,7 @@ from quadsim.envs import (
 from quadsim.errors import GimbalLockError, NonFiniteStateError, SimulationError
 from quadsim.integrators import Integrator, euler_step, rk4_step
 from quadsim.model import ModelBase, NonlinearQuadrotor
+from quadsim.model_quaternion import QuaternionQuadrotor
 from quadsim.params import QuadrotorParameters, default_parameters
 from quadsim.state import (
     CONTROL_INDEX,
@@ -69,6 +77,7 @@ __all__ = [
     "QuadrotorFaultRecoveryEnv",
     "QuadrotorHoverEnv",
     "QuadrotorParameters",
+    "QuaternionQuadrotor",
     "RotorDamageEvent",
     "RotorDamageManager",
     "RotorDamageState",
@@ -81,9 +90,14 @@ __all__ = [
     "available_airframes",
     "default_allocator",
     "default_parameters",
+    "euler_state_to_quaternion_state",
     "euler_step",
+    "euler_to_quaternion",
     "load_airframe",
     "quadrotor_ode_6dof",
+    "quaternion_ode_6dof",
+    "quaternion_state_to_euler_state",
+    "quaternion_to_euler",
     "rk4_step",
     "rotation_body_to_earth",
     "set_initial_state",

@@ -24,7 +24,7 @@ from quadsim._validation import check_positive
 from quadsim.allocation import XConfigAllocator
 from quadsim.params import QuadrotorParameters
 
-__all__ = ["Airframe", "available_airframes", "load_airframe"]
+__all__ = ["Airframe", "available_airframes", "load_airframe", "resolve_params"]
 
 _DATA_FILE = "airframes.toml"
 _ROTOR_FIELDS = (
@@ -213,3 +213,36 @@ def load_airframe(name: str) -> Airframe:
         **{key: entry.get(key, "") for key in _TEXT_FIELDS},
         **rotor,
     )
+
+
+def resolve_params(params: QuadrotorParameters | None, airframe: str | None) -> QuadrotorParameters:
+    """Return the vehicle parameters from ``params`` or an airframe preset name (not both).
+
+    Parameters
+    ----------
+    params : QuadrotorParameters or None
+        Explicit parameters.
+    airframe : str or None
+        Name of a preset of :func:`quadsim.airframes.load_airframe`.
+
+    Returns
+    -------
+    QuadrotorParameters
+        ``params``, the preset's, or the spec's default when both are ``None``.
+
+    Raises
+    ------
+    TypeError
+        If both are given, or ``params`` is not a :class:`QuadrotorParameters`.
+    ValueError
+        If ``airframe`` is not a preset name.
+    """
+    if params is not None and airframe is not None:
+        raise TypeError("give params or airframe, not both")
+    if airframe is not None:
+        return load_airframe(airframe).params
+    if params is None:
+        return QuadrotorParameters()
+    if not isinstance(params, QuadrotorParameters):
+        raise TypeError(f"params must be a QuadrotorParameters, got {type(params).__name__}")
+    return params

@@ -1,0 +1,229 @@
+"""``QuaternionQuadrotor``: single-vehicle model with quaternion attitude (no gimbal lock).
+
+A thin stateful shell, like :class:`quadsim.model.NonlinearQuadrotor`: it validates input, owns
+the history and calls the compiled step (:mod:`quadsim._quat_kernels`) of the equations in
+:mod:`quadsim.dynamics.quaternion`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from quadsim import _kernels, _quat_kernels
+from quadsim._validation import as_finite_vector, check_choice, check_finite_real, check_positive
+from quadsim.airframes import resolve_params
+from quadsim.dynamics.quaternion import (
+    QUATERNION_STATE_INDEX,
+    QUATERNION_STATE_SIZE,
+    quaternion_state_to_euler_state,
+)
+from quadsim.errors import NonFiniteStateError
+from quadsim.integrators import Integrator
+from quadsim.model import ModelBase
+from quadsim.params import QuadrotorParameters
+from quadsim.state import CONTROL_SIZE
+
+__all__ = ["QUATERNION_NORM_TOLERANCE", "QuaternionQuadrotor"]
+
+QUATERNION_NORM_TOLERANCE: float = 1e-6
+"""``x0``'s quaternion must have ``| |q| - 1 | <= QUATERNION_NORM_TOLERANCE`` (it is then
+normalised exactly)."""
+
+_METHOD_IDS = {Integrator.EULER: _kernels.METHOD_EULER, Integrator.RK4: _kernels.METHOD_RK4}
+_INITIAL_CAPACITY = 1024
+_Q = slice(QUATERNION_STATE_INDEX["q_w"], QUATERNION_STATE_INDEX["q_z"] + 1)
+
+
+class QuaternionQuadrotor(ModelBase):
+    """6-DoF rigid-body quadrotor with a unit-quaternion attitude (13 states, NED, FRD).
+
+    The spec's physics (:mod:`quadsim.dynamics.quaternion`) without the Euler singularity:
+    loops, flips and any attitude are fine. Action: ``[T, tau_x, tau_y, tau_z]`` (N, N*m).
+
+    Parameters
+    ----------
+    x0 : array_like
+        Initial state, 13 finite entries in the order of
+        :data:`~quadsim.dynamics.quaternion.QUATERNION_STATE_NAMES`: NED position (m), body
+        velocity (m/s), quaternion ``[q_w, q_x, q_y, q_z]`` (scalar first, body -> earth, unit
+        norm within :data:`QUATERNION_NORM_TOLERANCE`; normalised), body rates (rad/s). Copied.
+        From an Euler state use
+        :func:`~quadsim.dynamics.quaternion.euler_state_to_quaternion_state`.
+    t0 : float
+        Time of the initial state, s.
+    dt : float
+        Step size, s (> 0). The input is held constant over each step.
+    integrator : {"rk4", "euler"}
+        Fixed-step method.
+    params : QuadrotorParameters, optional
+        Vehicle parameters (keyword-only); default the spec's 1.5 kg platform.
+    airframe : str, optional
+        Name of an airframe preset (:func:`quadsim.airframes.available_airframes`), instead of
+        ``params``.
+
+    Raises
+    ------
+    ValueError
+        On a wrong-sized or non-finite ``x0``, a non-unit quaternion, ``dt <= 0``, an unknown
+        integrator or airframe.
+    TypeError
+        On arguments of the wrong type, or both ``params`` and ``airframe``.
+
+    Notes
+    -----
+    After every step the quaternion is divided by its norm. This projection does not bias the
+    dynamics: the rotation is computed from ``q / |q|`` and the quaternion kinematics are linear
+    in ``q``, so a rescaled quaternion follows the same physical trajectory (tested). Time of
+    step ``k`` is ``t0 + k * dt``; a step with a non-finite result raises
+    :class:`~quadsim.errors.NonFiniteStateError` and is not taken.
+    """
+
+    def __init__(
+        self,
+        x0: Any,
+        t0: float = 0,
+        dt: float = 0.01,
+        integrator: str = "rk4",
+        *,
+        params: QuadrotorParameters | None = None,
+        airframe: str | None = None,
+    ) -> None:
+        x0_arr = as_finite_vector(x0, "x0", QUATERNION_STATE_SIZE)
+        norm = math.sqrt(float(np.sum(x0_arr[_Q] ** 2)))
+        if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+            raise ValueError(
+                f"x0: the quaternion [q_w, q_x, q_y, q_z] = {x0_arr[_Q].tolist()!r} must have unit "
+                f"norm (within {QUATERNION_NORM_TOLERANCE}), got norm {norm!r}"
+            )
+        x0_arr[_Q] /= norm
+        method = Integrator(check_choice(integrator, "integrator", [m.value for m in Integrator]))
+        self._params = resolve_params(params, airframe)
+        self._t0 = check_finite_real(t0, "t0")
+        self._dt = check_positive(dt, "dt")
+        self._integrator = method
+        self._method_id = _METHOD_IDS[method]
+        self._param_array = self._params.as_array()
+        self._x0 = x0_arr
+        self._work = np.empty((_quat_kernels.QUAT_WORK_ROWS, QUATERNION_STATE_SIZE))
+        self._states = np.empty((_INITIAL_CAPACITY + 1, QUATERNION_STATE_SIZE))
+        self._controls = np.empty((_INITIAL_CAPACITY, CONTROL_SIZE))
+        self._states[0] = x0_arr
+        self._k = 0
+
+    def _grow(self) -> None:
+        capacity = 2 * self._controls.shape[0]
+        states = np.empty((capacity + 1, QUATERNION_STATE_SIZE))
+        controls = np.empty((capacity, CONTROL_SIZE))
+        states[: self._k + 1] = self._states[: self._k + 1]
+        controls[: self._k] = self._controls[: self._k]
+        self._states, self._controls = states, controls
+
+    def run_step(self, u: Any) -> np.ndarray:
+        """Advance one step of ``dt`` with the virtual control ``u`` held constant.
+
+        Parameters
+        ----------
+        u : array_like
+            ``[T, tau_x, tau_y, tau_z]``: 4 finite entries, N and N*m (body frame).
+
+        Returns
+        -------
+        numpy.ndarray
+            A flat (13,) copy of the new state (unit quaternion).
+
+        Raises
+        ------
+        ValueError
+            If ``u`` does not have 4 finite entries (nothing changes).
+        NonFiniteStateError
+            If the step would give a non-finite state (the step is not taken).
+        """
+        u_arr = as_finite_vector(u, "u", CONTROL_SIZE)
+        k = self._k
+        if k == self._controls.shape[0]:
+            self._grow()
+        status = _quat_kernels.quat_step_into(
+            self._states, self._controls, k, u_arr, self._dt, self._param_array,
+            self._method_id, self._work,
+        )  # fmt: skip
+        if status != _kernels.STATUS_OK:
+            t_end = self._t0 + (k + 1) * self._dt
+            raise NonFiniteStateError(
+                f"the step to t={t_end:.6g} s produced a non-finite state with "
+                f"u={u_arr.tolist()!r}; the step was not taken (reduce dt or the input)."
+            )
+        self._k = k + 1
+        return self._states[k + 1].copy()
+
+    def restart(self) -> None:
+        """Return to ``x0`` at ``t0`` and clear the history (buffers are reused)."""
+        self._states[0] = self._x0
+        self._k = 0
+
+    @property
+    def current_state(self) -> np.ndarray:
+        """Most recent state as a flat (13,) float64 copy."""
+        return self._states[self._k].copy()
+
+    @property
+    def current_euler_state(self) -> np.ndarray:
+        """Most recent state converted to the Euler model's (12,) layout (principal angles)."""
+        return quaternion_state_to_euler_state(self._states[self._k])
+
+    @property
+    def hover_thrust(self) -> float:
+        """Collective thrust that holds the vehicle stationary at level attitude, N (``m*g``)."""
+        return self._params.hover_thrust
+
+    @property
+    def params(self) -> QuadrotorParameters:
+        """The vehicle parameters (frozen)."""
+        return self._params
+
+    @property
+    def dt(self) -> float:
+        """Step size, s."""
+        return self._dt
+
+    @property
+    def t0(self) -> float:
+        """Time of the initial state, s."""
+        return self._t0
+
+    @property
+    def integrator(self) -> str:
+        """Integration method name, ``"rk4"`` or ``"euler"``."""
+        return self._integrator.value
+
+    @property
+    def step_count(self) -> int:
+        """Number of steps taken since construction or the last :meth:`restart`."""
+        return self._k
+
+    @property
+    def time(self) -> float:
+        """Current time ``t0 + step_count * dt``, s."""
+        return self._t0 + self._k * self._dt
+
+    @property
+    def initial_state(self) -> np.ndarray:
+        """The initial state ``x0`` (quaternion normalised) as a (13,) copy."""
+        return self._x0.copy()
+
+    @property
+    def state_history(self) -> np.ndarray:
+        """States from ``x0`` to now, shape (step_count + 1, 13) (a copy)."""
+        return self._states[: self._k + 1].copy()
+
+    @property
+    def control_history(self) -> np.ndarray:
+        """Controls applied at each step, shape (step_count, 4) (a copy)."""
+        return self._controls[: self._k].copy()
+
+    @property
+    def time_history(self) -> np.ndarray:
+        """Times of :attr:`state_history`, ``t0 + k*dt``, shape (step_count + 1,)."""
+        return self._t0 + np.arange(self._k + 1) * self._dt
