@@ -8,7 +8,7 @@ bit with the single-vehicle kernel (see ``docs/batch.md``).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from enum import IntEnum
 from typing import Any
 
@@ -19,10 +19,14 @@ from quadsim._validation import (
     as_real_array,
     check_choice,
     check_finite_real,
+    check_nonnegative,
     check_nonnegative_int,
     check_positive,
 )
+from quadsim.allocation import XConfigAllocator, default_allocator
+from quadsim.damage.profile import DamageProfile
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
+from quadsim.fleet import Fleet
 from quadsim.integrators import Integrator
 from quadsim.params import QuadrotorParameters
 from quadsim.state import CONTROL_SIZE, STATE_INDEX, STATE_SIZE
@@ -88,6 +92,27 @@ def _nonfinite_rows(arr: np.ndarray) -> np.ndarray:
     return np.flatnonzero(bad)
 
 
+def _profile_list(profile: Any, n: int) -> list[DamageProfile | None]:
+    if profile is None or isinstance(profile, DamageProfile):
+        return [profile] * n
+    if isinstance(profile, str | bytes) or not isinstance(profile, Sequence):
+        raise TypeError(
+            "damage_profile must be a DamageProfile, a sequence of N of them (None for none), "
+            f"or None, got {type(profile).__name__}"
+        )
+    profiles = list(profile)
+    if len(profiles) != n:
+        raise ValueError(
+            f"damage_profile must hold {n} profiles (one per vehicle), got {len(profiles)}"
+        )
+    for i, item in enumerate(profiles):
+        if item is not None and not isinstance(item, DamageProfile):
+            raise TypeError(
+                f"damage_profile[{i}] must be a DamageProfile or None, got {type(item).__name__}"
+            )
+    return profiles
+
+
 class BatchQuadrotor:
     """N independent 6-DoF quadrotors (the :class:`~quadsim.NonlinearQuadrotor` model) in lockstep.
 
@@ -111,6 +136,18 @@ class BatchQuadrotor:
         default the spec's 1.5 kg platform.
     t0 : float
         Time of the initial states, s (keyword-only).
+    command : {"virtual", "rotor"}
+        What a control row means (keyword-only): ``[T, tau_x, tau_y, tau_z]`` (default) or
+        rotor speeds squared ``[w_1^2, .., w_4^2]`` in (rad/s)^2, PX4 Quad-X order.
+    damage_profile : DamageProfile or sequence of (DamageProfile or None), optional
+        Rotor damage for every vehicle, or one profile per vehicle (keyword-only). Events take
+        effect at exactly their time, as in :class:`~quadsim.NonlinearQuadrotorEnv`.
+    allocator : XConfigAllocator, optional
+        Mixer of the rotor path (keyword-only); default from the parameters' arm length.
+    omega_min, omega_max : float
+        Rotor speed bounds of the rotor path, rad/s (keyword-only).
+    damage_event_callback : callable, optional
+        ``f(event, state)`` once per fired event (keyword-only).
 
     Raises
     ------
@@ -129,7 +166,15 @@ class BatchQuadrotor:
     (wrong shapes, non-finite controls) raises and leaves every vehicle as it was.
 
     Each vehicle's trajectory equals a :class:`~quadsim.NonlinearQuadrotor` with the same
-    ``x0``, ``dt``, integrator and parameters, bit for bit. Memory: 96 B of state, 96 B of
+    ``x0``, ``dt``, integrator and parameters, bit for bit.
+
+    **Rotor path.** With ``command="rotor"`` or a ``damage_profile``, every control goes the
+    env's way: (virtual: unmix) -> rotor saturation -> ``mu(t)`` -> mix -> integrate, split at
+    event times, so each vehicle equals a :class:`~quadsim.NonlinearQuadrotorEnv` with the same
+    arguments bit for bit. Without them, virtual controls are the bare model's input (no rotor
+    limits), as for :class:`~quadsim.NonlinearQuadrotor`. The rotor path steps in Python per
+    step (a compiled call per step, Python per vehicle only at damage events); the bare path
+    runs a whole rollout in one compiled call. Memory: 96 B of state, 96 B of
     initial state and 9 B of status per vehicle (plus 64 B with per-vehicle parameters); a
     call also makes a (N, 4) float64 copy of a broadcast control. Time is ``t0 + k * dt``.
     """
@@ -143,6 +188,12 @@ class BatchQuadrotor:
         *,
         params: QuadrotorParameters | Sequence[QuadrotorParameters] | None = None,
         t0: float = 0.0,
+        command: str = "virtual",
+        damage_profile: DamageProfile | Sequence[DamageProfile | None] | None = None,
+        allocator: XConfigAllocator | None = None,
+        omega_min: float = 0.0,
+        omega_max: float = 1000.0,
+        damage_event_callback: Callable[[Any, Any], None] | None = None,
     ) -> None:
         n = check_nonnegative_int(n_vehicles, "n_vehicles")
         if n == 0:
@@ -160,6 +211,47 @@ class BatchQuadrotor:
         self._status = np.zeros(n, dtype=np.int8)
         self._steps_done = np.zeros(n, dtype=np.int64)
         self._k = 0
+        self._command = check_choice(command, "command", ("virtual", "rotor"))
+        self._profiles = _profile_list(damage_profile, n)
+        self._fleet: Fleet | None = None
+        if command == "rotor" or damage_profile is not None:
+            self._fleet = self._make_fleet(allocator, omega_min, omega_max, damage_event_callback)
+            self._rearm()
+
+    def _make_fleet(self, allocator: Any, omega_min: Any, omega_max: Any, callback: Any) -> Fleet:
+        if allocator is None:
+            shared = self._params if isinstance(self._params, QuadrotorParameters) else None
+            arms = {p.arm_length for p in self._params} if shared is None else set()
+            if shared is None and len(arms) > 1:
+                raise ValueError(
+                    "allocator: per-vehicle parameters with different arm lengths need an "
+                    "explicit allocator (the fleet shares one mixer)"
+                )
+            allocator = default_allocator(shared if shared is not None else self._params[0])
+        elif not isinstance(allocator, XConfigAllocator):
+            raise TypeError(
+                f"allocator must be an XConfigAllocator or None, got {type(allocator).__name__}"
+            )
+        w_min = check_nonnegative(omega_min, "omega_min")
+        w_max = check_positive(omega_max, "omega_max")
+        if not w_min < w_max:
+            raise ValueError(
+                f"omega_min must be < omega_max, got omega_min={w_min!r}, omega_max={w_max!r}"
+            )
+        if callback is not None and not callable(callback):
+            raise TypeError(
+                f"damage_event_callback must be callable or None, got {type(callback).__name__}"
+            )
+        return Fleet(
+            self._n, dt=self._dt, method=self._method_id, params=self._param_table,
+            allocator=allocator, omega_bounds=(w_min, w_max),
+            virtual=self._command == "virtual", callback=callback, t0=self._t0,
+        )  # fmt: skip
+
+    def _rearm(self) -> None:
+        fleet = self._fleet
+        for i in range(self._n):
+            fleet.reset(i, self._x0[i], self._profiles[i])
 
     # ------------------------------------------------------------------ validation
     def _check_states(self, value: Any, name: str) -> np.ndarray:
@@ -207,6 +299,9 @@ class BatchQuadrotor:
 
     # ------------------------------------------------------------------ stepping
     def _advance(self, u3: np.ndarray, n_steps: int, history: np.ndarray) -> None:
+        if self._fleet is not None:
+            self._advance_rotors(u3, n_steps, history)
+            return
         kernel = (
             _batch_kernels.advance_batch
             if self._n > _batch_kernels.CHUNK and self._n * n_steps >= _PARALLEL_MIN_WORK
@@ -214,6 +309,24 @@ class BatchQuadrotor:
         )
         kernel(self._x, u3, self._param_table, self._dt, self._method_id, n_steps,
                self._status, self._steps_done, history)  # fmt: skip
+        self._k += n_steps
+
+    def _advance_rotors(self, u3: np.ndarray, n_steps: int, history: np.ndarray) -> None:
+        """Advance through the rotor/damage path: one :class:`~quadsim.fleet.Fleet` step a step."""
+        fleet = self._fleet
+        record = history.shape[0] > 0
+        if record:
+            history[0] = fleet.x
+        for step in range(n_steps):
+            commands = np.ascontiguousarray(u3[step if u3.shape[0] > 1 else 0])
+            stepped = self._status == VehicleStatus.OK
+            status = fleet.step(commands, stepped)["status"]
+            failed = stepped & (status != VehicleStatus.OK)
+            self._status[failed] = status[failed]
+            if record:
+                history[step + 1] = fleet.x
+        self._x[...] = fleet.x
+        self._steps_done[...] = fleet.k
         self._k += n_steps
 
     def step(self, u: Any) -> np.ndarray:
@@ -289,6 +402,8 @@ class BatchQuadrotor:
         self._status[...] = VehicleStatus.OK
         self._steps_done[...] = 0
         self._k = 0
+        if self._fleet is not None:
+            self._rearm()
 
     # ------------------------------------------------------------------ read-only views
     @property

@@ -31,9 +31,9 @@ from quadsim.damage.manager import DamageLogEntry
 from quadsim.damage.profile import DamageProfile
 from quadsim.damage.state import RotorDamageState
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
-from quadsim.envs.rotor_path import RotorPath
 from quadsim.integrators import Integrator
 from quadsim.params import QuadrotorParameters
+from quadsim.rotor_path import RotorPath
 from quadsim.state import CONTROL_SIZE, STATE_INDEX, STATE_SIZE
 
 __all__ = ["ActionMode", "NonlinearQuadrotorEnv", "RewardFunction", "TerminationReason"]

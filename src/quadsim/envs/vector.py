@@ -11,7 +11,7 @@ event in the step) advance together through the vectorised kernel
 :func:`quadsim._batch_kernels.advance_batch`; damaged or saturating sub-envs advance through
 :func:`quadsim._batch_kernels.advance_rotor_batch` (the single env's piece kernel, once per
 sub-env); a sub-env with a damage event inside the step is integrated piece by piece by its
-:class:`~quadsim.envs.rotor_path.RotorPath`, exactly as the single env does.
+:class:`~quadsim.rotor_path.RotorPath`, exactly as the single env does.
 
 Autoreset: Gymnasium 1.x ``NEXT_STEP`` mode. A sub-env that terminated or truncated is reset by
 the next ``step`` call, which ignores its action and returns its first observation with reward
@@ -28,10 +28,9 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from quadsim import _batch_kernels, _kernels
+from quadsim import _kernels
 from quadsim.damage.profile import DamageProfile
 from quadsim.envs.quadrotor import NonlinearQuadrotorEnv, TerminationReason
-from quadsim.envs.rotor_path import RotorPath
 from quadsim.envs.tasks import (
     QuadrotorFaultRecoveryEnv,
     QuadrotorHoverEnv,
@@ -40,7 +39,8 @@ from quadsim.envs.tasks import (
     task_observation,
     task_reward_terms,
 )
-from quadsim.state import CONTROL_SIZE, STATE_SIZE
+from quadsim.fleet import Fleet
+from quadsim.state import STATE_SIZE
 
 __all__ = [
     "NonlinearQuadrotorVectorEnv",
@@ -52,7 +52,6 @@ _REASONS = {
     _kernels.STATUS_GIMBAL_LOCK: TerminationReason.GIMBAL_LOCK.value,
     _kernels.STATUS_NON_FINITE: TerminationReason.NON_FINITE.value,
 }
-_EMPTY_HISTORY = np.empty((0, 0, STATE_SIZE))
 
 
 def _check_num_envs(num_envs: Any) -> int:
@@ -61,167 +60,6 @@ def _check_num_envs(num_envs: Any) -> int:
     if num_envs < 1:
         raise ValueError(f"num_envs must be >= 1, got {num_envs!r}")
     return int(num_envs)
-
-
-class _Fleet:
-    """The physics of N sub-envs: states, step counts, rotor paths; the step of a subset.
-
-    A prototype :class:`NonlinearQuadrotorEnv` validates the arguments and supplies the
-    constants (parameters, mixer, bounds), so the vector env accepts exactly the single env's
-    arguments and means the same by them.
-    """
-
-    def __init__(self, num_envs: int, proto: NonlinearQuadrotorEnv, callback: Any) -> None:
-        self.n = num_envs
-        self.proto = proto
-        self.dt = proto._dt
-        self.n_steps = proto._n_steps
-        self.virtual = proto._virtual
-        self.unmix = proto._unmix
-        self.mix = proto._mix
-        self.w2_min, self.w2_max = proto._w2_min, proto._w2_max
-        self.method = proto._method_id
-        self.params = proto._param_array.reshape(1, -1)
-        self.n_rotors = proto._n_rotors
-        self.x = np.empty((num_envs, STATE_SIZE))
-        self.k = np.zeros(num_envs, dtype=np.int64)
-        self.paths = [RotorPath(self.n_rotors, callback) for _ in range(num_envs)]
-        self.damage = np.empty((num_envs, _kernels.DAMAGE_ROWS, self.n_rotors))
-        self.any_damage = False
-        self.w2 = np.empty((num_envs, self.n_rotors))
-        self.w2_sat = np.empty((num_envs, self.n_rotors))
-        self.flags = np.empty(num_envs, dtype=np.int64)
-
-    def reset(self, index: int, x0: np.ndarray, profile: DamageProfile | None) -> None:
-        """Start sub-env ``index`` again at ``x0`` with ``profile`` (validated first)."""
-        self.paths[index].reset(profile)
-        self.x[index] = x0
-        self.k[index] = 0
-        self.damage[index] = self.paths[index].rows
-        self.any_damage = any(path.active for path in self.paths)
-
-    def commands(self, actions: np.ndarray) -> np.ndarray:
-        """Rotor commands of every sub-env; return the per-env saturation flags (bool)."""
-        _batch_kernels.commands_to_rotors_batch(
-            actions, self.virtual, self.unmix, self.w2_min, self.w2_max, self.w2, self.w2_sat,
-            self.flags,
-        )  # fmt: skip
-        bad = np.flatnonzero(self.flags == _kernels.STATUS_BAD_INPUT)
-        if bad.size:
-            raise ValueError(
-                f"actions must be finite, got {actions[bad[0]].tolist()!r} for sub-env {bad[0]}"
-            )
-        return self.flags == 1
-
-    def _advance(self, x: np.ndarray, u: np.ndarray, status: np.ndarray, done: np.ndarray) -> None:
-        """One fast-path step of the rows of ``x`` (virtual controls ``u`` (1, m, 4))."""
-        many = x.shape[0] > _batch_kernels.CHUNK
-        kernel = _batch_kernels.advance_batch if many else _batch_kernels.advance_batch_serial
-        kernel(x, u, self.params, self.dt, self.method, 1, status, done, _EMPTY_HISTORY)
-
-    def step(self, virtual: np.ndarray, stepped: np.ndarray) -> dict[str, Any]:
-        """Advance the sub-envs where ``stepped`` is True by one step of ``dt``.
-
-        ``virtual`` (N, 4) are the commands (virtual or rotor, per the action mode). Returns
-        per-env arrays: ``status``, ``u_eff``, ``w2_eff``, ``saturated``, ``mu_end``, ``fired``
-        (a dict index -> list of events), ``active`` (damage on).
-        """
-        n = self.n
-        saturated = self.commands(virtual)
-        t_prev = self.k * self.dt
-        t_next = (self.k + 1) * self.dt
-        fired: dict[int, list] = {}
-        cuts: dict[int, list[float]] = {}
-        healthy = np.ones(n, dtype=bool)
-        active = np.zeros(n, dtype=bool)
-        if self.any_damage:
-            for i in np.flatnonzero(stepped):
-                path = self.paths[i]
-                if not path.active:
-                    continue
-                active[i] = True
-                f, c = path.begin(float(t_prev[i]), float(t_next[i]))
-                if f:
-                    fired[i] = list(f)
-                    self.damage[i] = path.rows
-                if c:
-                    cuts[i] = c
-                healthy[i] = path.healthy
-        no_cuts = np.ones(n, dtype=bool)
-        no_cuts[list(cuts)] = False
-        direct = stepped & healthy & ~saturated & no_cuts
-        if not self.virtual:
-            direct[:] = False
-        rotor = stepped & ~direct & no_cuts
-
-        status = np.zeros(n, dtype=np.int8)
-        if direct.all():
-            # Every sub-env on the fast path: no gathering, the kernel works in place on a copy.
-            out = self.x.copy()
-            done = np.zeros(n, dtype=np.int64)
-            self._advance(out, virtual.reshape(1, n, CONTROL_SIZE), status, done)
-            u_eff = virtual.copy()
-            w2_eff = self.w2.copy()
-        else:
-            out = self.x.copy()
-            u_eff = np.zeros((n, CONTROL_SIZE))
-            w2_eff = np.zeros((n, self.n_rotors))
-            if direct.any():
-                idx = np.flatnonzero(direct)
-                xs = np.ascontiguousarray(self.x[idx])
-                us = np.ascontiguousarray(virtual[idx]).reshape(1, idx.size, CONTROL_SIZE)
-                st = np.zeros(idx.size, dtype=np.int8)
-                self._advance(xs, us, st, np.zeros(idx.size, dtype=np.int64))
-                out[idx] = xs
-                status[idx] = st
-                u_eff[idx] = virtual[idx]
-                w2_eff[idx] = self.w2[idx]
-        if rotor.any():
-            rows = np.flatnonzero(rotor)
-            _batch_kernels.advance_rotor_batch(
-                self.x, self.w2_sat, t_prev, t_next, self.params, self.mix, self.damage,
-                self.method, rows, out, status, w2_eff, u_eff,
-            )  # fmt: skip
-        work = np.empty((5, STATE_SIZE))
-        u_work = np.empty(CONTROL_SIZE)
-        for i, c in cuts.items():
-            path = self.paths[i]
-            _kernels.effective_mix_into(
-                self.w2_sat[i], t_prev[i], self.mix, path.rows, w2_eff[i], u_eff[i]
-            )
-            st, f = path.integrate(
-                self.x[i], out[i], self.w2_sat[i], float(t_prev[i]), float(t_next[i]), c,
-                self.params[0], self.mix, self.method, work, u_work,
-            )  # fmt: skip
-            status[i] = st
-            if f:
-                fired.setdefault(i, []).extend(f)
-            self.damage[i] = path.rows
-        mu_end = np.ones((n, self.n_rotors))
-        for i in np.flatnonzero(active):
-            path = self.paths[i]
-            f = path.end(float(t_next[i]))
-            if f:
-                fired.setdefault(i, []).extend(f)
-                self.damage[i] = path.rows
-            mu_end[i] = path.mu_at(float(t_next[i]))
-        ok = stepped & (status == _kernels.STATUS_OK)
-        if ok.all():
-            self.x = out
-            self.k += 1
-        else:
-            self.x[ok] = out[ok]
-            self.k[ok] += 1
-        return {
-            "status": status,
-            "u_eff": u_eff,
-            "w2_eff": w2_eff,
-            "saturated": saturated,
-            "mu_end": mu_end,
-            "fired": fired,
-            "active": active,
-            "t_next": t_next,
-        }
 
 
 class _FleetVectorEnv(gym.vector.VectorEnv):
@@ -320,7 +158,8 @@ class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
         proto = NonlinearQuadrotorEnv(**kwargs)
         self._x0 = proto._x0.copy()
         self._profile = proto._profile
-        self._fleet = _Fleet(self.num_envs, proto, kwargs.get("damage_event_callback"))
+        self._fleet = Fleet.from_env(self.num_envs, proto, kwargs.get("damage_event_callback"))
+        self._n_steps = proto._n_steps
         self._init_spaces(proto.observation_space, proto.action_space)
         for i in range(self.num_envs):
             self._fleet.reset(i, self._x0, self._profile)
@@ -375,7 +214,7 @@ class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
         stepped = ~resetting
         res = fleet.step(commands, stepped)
         terminated = stepped & (res["status"] != _kernels.STATUS_OK)
-        truncated = stepped & ~terminated & (fleet.k >= fleet.n_steps)
+        truncated = stepped & ~terminated & (fleet.k >= self._n_steps)
         info: dict[str, Any] = {}
         time = np.where(stepped, res["t_next"], 0.0)
         info["time"], info["_time"] = time, np.ones(n, dtype=bool)
@@ -402,7 +241,8 @@ class _TaskVectorEnv(_FleetVectorEnv):
             raise ValueError("render_mode is not supported by the vector env")
         self._proto = self._single_class(**kwargs)
         sim = self._proto.sim
-        self._fleet = _Fleet(self.num_envs, sim, None)
+        self._fleet = Fleet.from_env(self.num_envs, sim, None)
+        self._n_steps = sim._n_steps
         self._init_spaces(self._proto.observation_space, self._proto.action_space)
         self._seed_generators(None)
         self._faults: list[dict] = [{} for _ in range(self.num_envs)]
@@ -452,7 +292,7 @@ class _TaskVectorEnv(_FleetVectorEnv):
         physics_end = stepped & (res["status"] != _kernels.STATUS_OK)
         outside = stepped & ~physics_end & p.outside_safe_set(fleet.x)
         terminated = physics_end | outside
-        truncated = stepped & ~terminated & (fleet.k >= fleet.n_steps)
+        truncated = stepped & ~terminated & (fleet.k >= self._n_steps)
         info: dict[str, Any] = {}
         info["time"], info["_time"] = np.where(stepped, res["t_next"], 0.0), np.ones(n, bool)
         self._physics_info(res, stepped, info)

@@ -1,0 +1,233 @@
+"""``Fleet``: N vehicles stepped with rotor commands and damage, as N single envs would be.
+
+Used by the native vector envs and by :class:`~quadsim.BatchQuadrotor` in its rotor/damage
+mode. See :class:`Fleet`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from quadsim import _batch_kernels, _kernels
+from quadsim.allocation import XConfigAllocator
+from quadsim.damage.profile import DamageProfile
+from quadsim.rotor_path import RotorPath
+from quadsim.state import CONTROL_SIZE, STATE_SIZE
+
+__all__ = ["Fleet"]
+
+_EMPTY_HISTORY = np.empty((0, 0, STATE_SIZE))
+
+
+class Fleet:
+    """N vehicles with rotor-level commands and damage: the step of any subset of them.
+
+    Each vehicle's step is the single env's (:class:`~quadsim.NonlinearQuadrotorEnv`), bit for
+    bit: the same command kernel, the fast virtual kernel where no rotor path is needed, the
+    piece kernel with ``mu(t)`` otherwise, and a :class:`~quadsim.rotor_path.RotorPath` per
+    vehicle for its damage events. Vehicle ``i`` is at time ``t0 + k[i] * dt``.
+
+    Parameters
+    ----------
+    n : int
+        Number of vehicles.
+    dt : float
+        Step, s.
+    method : int
+        ``_kernels.METHOD_RK4`` or ``METHOD_EULER``.
+    params : numpy.ndarray
+        Kernel parameters, (1, 8) shared or (n, 8) per vehicle.
+    allocator : XConfigAllocator
+        The mixer.
+    omega_bounds : tuple of float
+        ``(omega_min, omega_max)``, rad/s.
+    virtual : bool
+        Whether commands are ``[T, tau]`` (else rotor speeds squared).
+    callback : callable, optional
+        ``callback(event, snapshot)`` once per fired damage event.
+    t0 : float
+        Time at ``k = 0``, s.
+
+    The caller validates everything; this class trusts its input.
+    """
+
+    def __init__(
+        self,
+        n: int,
+        *,
+        dt: float,
+        method: int,
+        params: np.ndarray,
+        allocator: XConfigAllocator,
+        omega_bounds: tuple[float, float],
+        virtual: bool,
+        callback: Any = None,
+        t0: float = 0.0,
+    ) -> None:
+        self.n = n
+        self.dt = dt
+        self.t0 = t0
+        self.virtual = virtual
+        self.unmix = np.ascontiguousarray(allocator.matrix_inverse)
+        self.mix = np.ascontiguousarray(allocator.matrix)
+        self.w2_min, self.w2_max = omega_bounds[0] ** 2, omega_bounds[1] ** 2
+        self.method = method
+        self.params = np.ascontiguousarray(params)
+        self.n_rotors = allocator.n_rotors
+        num_envs = n
+        self.x = np.empty((num_envs, STATE_SIZE))
+        self.k = np.zeros(num_envs, dtype=np.int64)
+        self.paths = [RotorPath(self.n_rotors, callback) for _ in range(num_envs)]
+        self.damage = np.empty((num_envs, _kernels.DAMAGE_ROWS, self.n_rotors))
+        self.any_damage = False
+        self.w2 = np.empty((num_envs, self.n_rotors))
+        self.w2_sat = np.empty((num_envs, self.n_rotors))
+        self.flags = np.empty(num_envs, dtype=np.int64)
+
+    def reset(self, index: int, x0: np.ndarray, profile: DamageProfile | None) -> None:
+        """Start sub-env ``index`` again at ``x0`` with ``profile`` (validated first)."""
+        self.paths[index].reset(profile)
+        self.x[index] = x0
+        self.k[index] = 0
+        self.damage[index] = self.paths[index].rows
+        self.any_damage = any(path.active for path in self.paths)
+
+    def commands(self, actions: np.ndarray) -> np.ndarray:
+        """Rotor commands of every sub-env; return the per-env saturation flags (bool)."""
+        _batch_kernels.commands_to_rotors_batch(
+            actions, self.virtual, self.unmix, self.w2_min, self.w2_max, self.w2, self.w2_sat,
+            self.flags,
+        )  # fmt: skip
+        bad = np.flatnonzero(self.flags == _kernels.STATUS_BAD_INPUT)
+        if bad.size:
+            raise ValueError(
+                f"actions must be finite, got {actions[bad[0]].tolist()!r} for sub-env {bad[0]}"
+            )
+        return self.flags == 1
+
+    def _params_of(self, i: int) -> np.ndarray:
+        return self.params[i] if self.params.shape[0] > 1 else self.params[0]
+
+    def _advance(
+        self, x: np.ndarray, u: np.ndarray, status: np.ndarray, done: np.ndarray, rows: Any
+    ) -> None:
+        """One fast-path step of ``x`` (the vehicles ``rows``; virtual controls (1, m, 4))."""
+        params = self.params if self.params.shape[0] == 1 else self.params[rows]
+        many = x.shape[0] > _batch_kernels.CHUNK
+        kernel = _batch_kernels.advance_batch if many else _batch_kernels.advance_batch_serial
+        kernel(x, u, params, self.dt, self.method, 1, status, done, _EMPTY_HISTORY)
+
+    def step(self, virtual: np.ndarray, stepped: np.ndarray) -> dict[str, Any]:
+        """Advance the sub-envs where ``stepped`` is True by one step of ``dt``.
+
+        ``virtual`` (N, 4) are the commands (virtual or rotor, per the action mode). Returns
+        per-env arrays: ``status``, ``u_eff``, ``w2_eff``, ``saturated``, ``mu_end``, ``fired``
+        (a dict index -> list of events), ``active`` (damage on).
+        """
+        n = self.n
+        saturated = self.commands(virtual)
+        t_prev = self.t0 + self.k * self.dt
+        t_next = self.t0 + (self.k + 1) * self.dt
+        fired: dict[int, list] = {}
+        cuts: dict[int, list[float]] = {}
+        healthy = np.ones(n, dtype=bool)
+        active = np.zeros(n, dtype=bool)
+        if self.any_damage:
+            for i in np.flatnonzero(stepped):
+                path = self.paths[i]
+                if not path.active:
+                    continue
+                active[i] = True
+                f, c = path.begin(float(t_prev[i]), float(t_next[i]))
+                if f:
+                    fired[i] = list(f)
+                    self.damage[i] = path.rows
+                if c:
+                    cuts[i] = c
+                healthy[i] = path.healthy
+        no_cuts = np.ones(n, dtype=bool)
+        no_cuts[list(cuts)] = False
+        direct = stepped & healthy & ~saturated & no_cuts
+        if not self.virtual:
+            direct[:] = False
+        rotor = stepped & ~direct & no_cuts
+
+        status = np.zeros(n, dtype=np.int8)
+        if direct.all():
+            # Every sub-env on the fast path: no gathering, the kernel works in place on a copy.
+            out = self.x.copy()
+            done = np.zeros(n, dtype=np.int64)
+            self._advance(out, virtual.reshape(1, n, CONTROL_SIZE), status, done, slice(None))
+            u_eff = virtual.copy()
+            w2_eff = self.w2.copy()
+        else:
+            out = self.x.copy()
+            u_eff = np.zeros((n, CONTROL_SIZE))
+            w2_eff = np.zeros((n, self.n_rotors))
+            if direct.any():
+                idx = np.flatnonzero(direct)
+                xs = np.ascontiguousarray(self.x[idx])
+                us = np.ascontiguousarray(virtual[idx]).reshape(1, idx.size, CONTROL_SIZE)
+                st = np.zeros(idx.size, dtype=np.int8)
+                self._advance(xs, us, st, np.zeros(idx.size, dtype=np.int64), idx)
+                out[idx] = xs
+                status[idx] = st
+                u_eff[idx] = virtual[idx]
+                w2_eff[idx] = self.w2[idx]
+        if rotor.any():
+            rows = np.flatnonzero(rotor)
+            _batch_kernels.advance_rotor_batch(
+                self.x, self.w2_sat, t_prev, t_next, self.params, self.mix, self.damage,
+                self.method, rows, out, status, w2_eff, u_eff,
+            )  # fmt: skip
+        work = np.empty((5, STATE_SIZE))
+        u_work = np.empty(CONTROL_SIZE)
+        for i, c in cuts.items():
+            path = self.paths[i]
+            _kernels.effective_mix_into(
+                self.w2_sat[i], t_prev[i], self.mix, path.rows, w2_eff[i], u_eff[i]
+            )
+            st, f = path.integrate(
+                self.x[i], out[i], self.w2_sat[i], float(t_prev[i]), float(t_next[i]), c,
+                self._params_of(i), self.mix, self.method, work, u_work,
+            )  # fmt: skip
+            status[i] = st
+            if f:
+                fired.setdefault(i, []).extend(f)
+            self.damage[i] = path.rows
+        mu_end = np.ones((n, self.n_rotors))
+        for i in np.flatnonzero(active):
+            path = self.paths[i]
+            f = path.end(float(t_next[i]))
+            if f:
+                fired.setdefault(i, []).extend(f)
+                self.damage[i] = path.rows
+            mu_end[i] = path.mu_at(float(t_next[i]))
+        ok = stepped & (status == _kernels.STATUS_OK)
+        if ok.all():
+            self.x = out
+            self.k += 1
+        else:
+            self.x[ok] = out[ok]
+            self.k[ok] += 1
+        return {
+            "status": status,
+            "u_eff": u_eff,
+            "w2_eff": w2_eff,
+            "saturated": saturated,
+            "mu_end": mu_end,
+            "fired": fired,
+            "active": active,
+            "t_next": t_next,
+        }
+
+    @classmethod
+    def from_env(cls, n: int, env: Any, callback: Any) -> Fleet:
+        """Build a fleet of ``n`` copies of a :class:`~quadsim.NonlinearQuadrotorEnv`'s vehicle."""
+        return cls(
+            n, dt=env.dt, method=env._method_id, params=env.params.as_array().reshape(1, -1),
+            allocator=env.allocator, omega_bounds=env.omega_bounds, virtual=env._virtual,
+            callback=callback,
+        )  # fmt: skip
