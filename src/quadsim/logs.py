@@ -1,0 +1,626 @@
+"""Flight logs: one file holding a flight's arrays, fired damage events and metadata.
+
+Format (``.npz``, written by :meth:`FlightLog.save`, read by :func:`load_log`), version
+:data:`LOG_FORMAT_VERSION`. A NumPy ``.npz`` archive (zip of ``.npy`` arrays, compressed) read
+with ``allow_pickle=False``; nothing in it is executable. Entries:
+
+================  ====================  =========================================================
+entry             shape, dtype          meaning
+================  ====================  =========================================================
+``times``         (N+1,) float64        time of each state, s (``k * dt``)
+``states``        (N+1, 12) float64     state at each time (see :mod:`quadsim.state`: NED m,
+                                        body m/s, ZYX Euler rad, body rad/s)
+``actions``       (N, 4) float64        the command of each step as given: virtual
+                                        ``[T, tau_x, tau_y, tau_z]`` (N, N*m) or rotor
+                                        speeds squared ((rad/s)^2), per ``action_space``
+``controls``      (N, 4) float64        virtual control ``[T, tau]`` delivered at the start of
+                                        each step, after saturation and damage (N, N*m)
+``rotor_commands``  (N, n_rotors) f8    commanded rotor speeds squared before saturation and
+                                        damage, (rad/s)^2 (may be negative: see
+                                        :meth:`~quadsim.XConfigAllocator.unmix`)
+``mu``            (N+1, n_rotors) f8    rotor effectiveness at each time, in [0, 1]
+``metadata``      () str                JSON object, see below
+================  ====================  =========================================================
+
+The JSON metadata holds ``format`` (``"quadsim-flight-log"``), ``format_version``,
+``quadsim_version``, ``name``, ``dt`` (s), ``integrator``, ``action_space``, ``params`` (the
+:class:`~quadsim.QuadrotorParameters` fields), ``allocator`` (``k_T``, ``k_M``,
+``arm_length``), ``omega_min``/``omega_max`` (rad/s), ``damage_profile`` (a list of event
+records, or ``null``), ``events`` (the events that fired: ``time`` s, ``rotor_id``,
+``label``, ``event`` record), ``termination`` (``null`` or a
+:class:`~quadsim.TerminationReason` value) and ``extra`` (free-form, JSON-serialisable).
+
+An event record is ``{"kind": "loss" | "damage" | "decay", "trigger_time": s, "rotor_id": int,
+"label": str | null}`` plus ``"mu"`` (damage) or ``"tau"`` (s) and ``"mu_floor"`` (decay), the
+field names of :class:`~quadsim.RotorLossEvent`, :class:`~quadsim.RotorDamageEvent` and
+:class:`~quadsim.MotorEfficiencyDecay`. Floats go through JSON by their shortest round-trip
+repr, so a saved log reads back bit for bit.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from quadsim._validation import check_choice
+from quadsim.allocation import XConfigAllocator
+from quadsim.damage.events import (
+    DamageEvent,
+    MotorEfficiencyDecay,
+    RotorDamageEvent,
+    RotorLossEvent,
+)
+from quadsim.damage.profile import DamageProfile
+from quadsim.envs.quadrotor import ActionMode, NonlinearQuadrotorEnv, TerminationReason
+from quadsim.integrators import Integrator
+from quadsim.params import QuadrotorParameters
+from quadsim.state import CONTROL_NAMES, CONTROL_SIZE, STATE_NAMES, STATE_SIZE
+
+__all__ = [
+    "EVENT_KINDS",
+    "LOG_FORMAT",
+    "LOG_FORMAT_VERSION",
+    "STATE_UNITS",
+    "FiredEvent",
+    "FlightLog",
+    "event_from_record",
+    "event_to_record",
+    "load_log",
+]
+
+LOG_FORMAT = "quadsim-flight-log"
+"""Value of the metadata's ``format`` key."""
+
+LOG_FORMAT_VERSION = 1
+"""Version of the file layout written by :meth:`FlightLog.save`."""
+
+EVENT_KINDS: dict[str, type[DamageEvent]] = {
+    "loss": RotorLossEvent,
+    "damage": RotorDamageEvent,
+    "decay": MotorEfficiencyDecay,
+}
+"""Event record ``kind`` -> event class (scenario files use the same records)."""
+
+STATE_UNITS: dict[str, str] = {
+    **dict.fromkeys(("x_e", "y_e", "z_e"), "m"),
+    **dict.fromkeys(("u_b", "v_b", "w_b"), "m/s"),
+    **dict.fromkeys(("phi", "theta", "psi"), "rad"),
+    **dict.fromkeys(("p", "q", "r"), "rad/s"),
+}
+"""Unit of each state entry, by name."""
+
+_CONTROL_UNITS = {"thrust": "N", "tau_x": "N*m", "tau_y": "N*m", "tau_z": "N*m"}
+_ARRAYS = ("times", "states", "actions", "controls", "rotor_commands", "mu")
+
+
+class FiredEvent(NamedTuple):
+    """A damage event that fired: when it took effect (s), rotor id, display name, event."""
+
+    time: float
+    rotor_id: int
+    label: str
+    event: DamageEvent
+
+
+def event_to_record(event: DamageEvent) -> dict[str, Any]:
+    """Return the JSON record of a damage event (see the module docstring).
+
+    Parameters
+    ----------
+    event : DamageEvent
+        A :class:`~quadsim.RotorLossEvent`, :class:`~quadsim.RotorDamageEvent` or
+        :class:`~quadsim.MotorEfficiencyDecay`.
+
+    Returns
+    -------
+    dict
+        ``{"kind": ..., "trigger_time": ..., "rotor_id": ..., "label": ..., ...}``.
+
+    Raises
+    ------
+    TypeError
+        If ``event`` is not one of the three event classes.
+    """
+    for kind, cls in EVENT_KINDS.items():
+        if type(event) is cls:
+            return {"kind": kind, **{f.name: getattr(event, f.name) for f in fields(event)}}
+    raise TypeError(
+        "event must be a RotorLossEvent, RotorDamageEvent or MotorEfficiencyDecay, got "
+        f"{type(event).__name__}"
+    )
+
+
+def event_from_record(record: Mapping[str, Any], name: str = "event") -> DamageEvent:
+    """Build a damage event from its record (the inverse of :func:`event_to_record`).
+
+    Parameters
+    ----------
+    record : mapping
+        ``kind`` (one of :data:`EVENT_KINDS`) and the event class's fields (``trigger_time``
+        s, ``rotor_id``, optional ``label``, ``mu`` or ``tau`` s and ``mu_floor``).
+    name : str
+        How error messages name the record (for example ``"events[2]"``).
+
+    Returns
+    -------
+    DamageEvent
+        A new, validated event.
+
+    Raises
+    ------
+    ValueError
+        On an unknown or missing ``kind``, unknown or missing fields, or out-of-range values.
+    TypeError
+        If ``record`` is not a mapping or a field has the wrong type.
+    """
+    if not isinstance(record, Mapping):
+        raise TypeError(f"{name} must be a table of event fields, got {type(record).__name__}")
+    kind = record.get("kind")
+    if kind not in EVENT_KINDS:
+        listed = ", ".join(repr(k) for k in EVENT_KINDS)
+        raise ValueError(f"{name}.kind must be one of {listed}; got {kind!r}")
+    cls = EVENT_KINDS[kind]
+    allowed = [f.name for f in fields(cls)]
+    unknown = sorted(set(record) - {"kind", *allowed})
+    if unknown:
+        raise ValueError(
+            f"{name}: unknown key(s) {unknown} for kind {kind!r}; expected {['kind', *allowed]}"
+        )
+    missing = [key for key in ("trigger_time", "rotor_id") if key not in record]
+    if missing:
+        raise ValueError(f"{name}: missing key(s) {missing} (kind {kind!r})")
+    values = {key: value for key, value in record.items() if key != "kind"}
+    try:
+        return cls(values.pop("trigger_time"), values.pop("rotor_id"), **values)
+    except (TypeError, ValueError) as exc:
+        raise type(exc)(f"{name}: {exc}") from exc
+
+
+def _profile_to_records(profile: DamageProfile | None) -> list[dict[str, Any]] | None:
+    return None if profile is None else [event_to_record(e) for e in profile.events]
+
+
+@dataclass(frozen=True, eq=False)
+class FlightLog:
+    """One flight: arrays of states, commands and rotor effectiveness, events and metadata.
+
+    Build one with :meth:`from_env` (or the ``quadsim simulate`` command), save it with
+    :meth:`save`, read it with :func:`load_log`. The arrays are stored read-only. Two logs
+    compare equal (``==``) when every array is equal bit for bit and the metadata are equal.
+
+    Parameters
+    ----------
+    times : numpy.ndarray
+        (N+1,) time of each state, s.
+    states : numpy.ndarray
+        (N+1, 12) states (NED position m, body velocity m/s, ZYX Euler angles rad, body rates
+        rad/s).
+    actions : numpy.ndarray
+        (N, 4) the command of each step as given to the env (see ``action_space``).
+    controls : numpy.ndarray
+        (N, 4) virtual control ``[T, tau_x, tau_y, tau_z]`` delivered at the start of each
+        step (N, N*m).
+    rotor_commands : numpy.ndarray
+        (N, n_rotors) commanded rotor speeds squared before saturation and damage, (rad/s)^2.
+    mu : numpy.ndarray
+        (N+1, n_rotors) rotor effectiveness at each time, in [0, 1].
+    events : tuple of FiredEvent
+        Damage events that fired, in the order applied.
+    metadata : dict
+        JSON-serialisable metadata (see :mod:`quadsim.logs`); must hold at least ``dt``,
+        ``integrator``, ``action_space``, ``params`` and ``allocator``.
+
+    Raises
+    ------
+    ValueError
+        If the array shapes do not fit together or the metadata lack a required key.
+    """
+
+    times: np.ndarray
+    states: np.ndarray
+    actions: np.ndarray
+    controls: np.ndarray
+    rotor_commands: np.ndarray
+    mu: np.ndarray
+    events: tuple[FiredEvent, ...] = ()
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        arrays = {}
+        for name in _ARRAYS:
+            value = np.array(getattr(self, name), dtype=np.float64)
+            value.setflags(write=False)
+            arrays[name] = value
+        n_states = arrays["times"].shape[0] if arrays["times"].ndim == 1 else -1
+        if n_states < 1:
+            raise ValueError(f"times must have shape (N+1,), got {arrays['times'].shape}")
+        n_rotors = arrays["mu"].shape[-1] if arrays["mu"].ndim == 2 else -1
+        expected = {
+            "states": (n_states, STATE_SIZE),
+            "actions": (n_states - 1, CONTROL_SIZE),
+            "controls": (n_states - 1, CONTROL_SIZE),
+            "rotor_commands": (n_states - 1, n_rotors),
+            "mu": (n_states, n_rotors),
+        }
+        for name, shape in expected.items():
+            if arrays[name].shape != shape or n_rotors < 1:
+                raise ValueError(
+                    f"{name} must have shape {shape} for {n_states} times, got {arrays[name].shape}"
+                )
+        required = ("dt", "integrator", "action_space", "params", "allocator")
+        missing = [key for key in required if key not in self.metadata]
+        if missing:
+            raise ValueError(f"metadata: missing key(s) {missing}")
+        for name, value in arrays.items():
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "events", tuple(FiredEvent(*e) for e in self.events))
+        object.__setattr__(self, "metadata", dict(self.metadata))
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_env(
+        cls,
+        env: NonlinearQuadrotorEnv,
+        actions: Any,
+        *,
+        integrator: str = "rk4",
+        action_space: str = "virtual",
+        damage_profile: DamageProfile | None = None,
+        termination: str | None = None,
+        name: str = "flight",
+        extra: Mapping[str, Any] | None = None,
+    ) -> FlightLog:
+        """Build a log from the episode a :class:`~quadsim.NonlinearQuadrotorEnv` has flown.
+
+        The env keeps states, delivered controls, ``mu`` and the damage log; it does not keep
+        the actions it was given, so they are passed here; virtual actions are unmixed to rotor
+        commands with :meth:`~quadsim.XConfigAllocator.unmix` (equal to the env's
+        ``info["omega2_cmd"]`` up to rounding in the last bits). ``integrator``, ``action_space``
+        and ``damage_profile`` must be those the env was built with.
+
+        Parameters
+        ----------
+        env : NonlinearQuadrotorEnv
+            The env after its episode (unwrapped: ``gym.make(...).unwrapped``).
+        actions : array_like
+            (step_count, 4) the actions given to :meth:`~quadsim.NonlinearQuadrotorEnv.step`,
+            in order (a step that terminated the episode is not part of it).
+        integrator : {"rk4", "euler"}
+            The env's integrator.
+        action_space : {"virtual", "rotor"}
+            The env's action mode.
+        damage_profile : DamageProfile, optional
+            The env's damage profile (metadata only; the fired events come from the env).
+        termination : str, optional
+            ``info["termination"]`` of the last step, if the episode terminated.
+        name : str
+            Name of the flight (shown in plots).
+        extra : mapping, optional
+            More JSON-serialisable metadata, stored under ``"extra"``.
+
+        Returns
+        -------
+        FlightLog
+
+        Raises
+        ------
+        TypeError
+            If ``env`` is not a :class:`~quadsim.NonlinearQuadrotorEnv`.
+        ValueError
+            If ``actions`` does not have one row of 4 finite numbers per step taken, or an
+            option is not one of its choices.
+        """
+        if not isinstance(env, NonlinearQuadrotorEnv):
+            raise TypeError(
+                f"env must be a NonlinearQuadrotorEnv (unwrapped), got {type(env).__name__}"
+            )
+        method = check_choice(integrator, "integrator", [m.value for m in Integrator])
+        mode = check_choice(action_space, "action_space", [m.value for m in ActionMode])
+        if termination is not None:
+            termination = check_choice(
+                termination, "termination", [r.value for r in TerminationReason]
+            )
+        if damage_profile is not None and not isinstance(damage_profile, DamageProfile):
+            raise TypeError(
+                "damage_profile must be a DamageProfile or None, got "
+                f"{type(damage_profile).__name__}"
+            )
+        n_steps = env.step_count
+        commands = np.array(actions, dtype=np.float64).reshape(-1, CONTROL_SIZE)
+        if commands.shape[0] != n_steps or not np.isfinite(commands).all():
+            raise ValueError(
+                f"actions must be {n_steps} finite rows of 4 (one per step taken), got "
+                f"shape {np.shape(actions)}"
+            )
+        allocator = env.allocator
+        if mode == ActionMode.VIRTUAL.value:
+            rotor_commands = allocator.unmix(commands)
+        else:
+            rotor_commands = commands.copy()
+        dt = env.dt
+        omega_min, omega_max = env.omega_bounds
+        events = tuple(FiredEvent(e.time, e.rotor_id, e.label, e.event) for e in env.damage_log)
+        metadata = {
+            "format": LOG_FORMAT,
+            "format_version": LOG_FORMAT_VERSION,
+            "quadsim_version": _version(),
+            "name": str(name),
+            "dt": dt,
+            "integrator": method,
+            "action_space": mode,
+            "params": asdict(env.params),
+            "allocator": _allocator_record(allocator),
+            "omega_min": omega_min,
+            "omega_max": omega_max,
+            "damage_profile": _profile_to_records(damage_profile),
+            "termination": termination,
+            "extra": dict(extra or {}),
+        }
+        return cls(
+            times=np.arange(n_steps + 1) * dt,
+            states=env.state_history,
+            actions=commands,
+            controls=env.control_history,
+            rotor_commands=rotor_commands,
+            mu=env.mu_history,
+            events=events,
+            metadata=metadata,
+        )
+
+    # ------------------------------------------------------------------ views
+    @property
+    def n_steps(self) -> int:
+        """Number of steps N."""
+        return self.times.shape[0] - 1
+
+    @property
+    def n_rotors(self) -> int:
+        """Number of rotors."""
+        return self.mu.shape[1]
+
+    @property
+    def dt(self) -> float:
+        """Step, s."""
+        return float(self.metadata["dt"])
+
+    @property
+    def duration(self) -> float:
+        """Time flown, s (the last time)."""
+        return float(self.times[-1])
+
+    @property
+    def name(self) -> str:
+        """Name of the flight."""
+        return str(self.metadata.get("name", "flight"))
+
+    @property
+    def termination(self) -> str | None:
+        """Why the flight ended early (a :class:`~quadsim.TerminationReason` value) or None."""
+        return self.metadata.get("termination")
+
+    @property
+    def params(self) -> QuadrotorParameters:
+        """The vehicle's parameters (a new object built from the metadata)."""
+        return QuadrotorParameters(**self.metadata["params"])
+
+    @property
+    def allocator(self) -> XConfigAllocator:
+        """The rotor mixer (a new object built from the metadata)."""
+        return XConfigAllocator(**self.metadata["allocator"])
+
+    @property
+    def damage_profile(self) -> DamageProfile | None:
+        """The damage profile flown (built from the metadata), or None."""
+        records = self.metadata.get("damage_profile")
+        if records is None:
+            return None
+        events = [event_from_record(r, f"damage_profile[{i}]") for i, r in enumerate(records)]
+        return DamageProfile(events, n_rotors=self.n_rotors)
+
+    def state(self, name: str) -> np.ndarray:
+        """Return one state entry over time, (N+1,), in its SI unit (see :data:`STATE_UNITS`).
+
+        Raises
+        ------
+        ValueError
+            If ``name`` is not one of :data:`quadsim.STATE_NAMES`.
+        """
+        check_choice(name, "name", STATE_NAMES)
+        return self.states[:, STATE_NAMES.index(name)]
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, FlightLog):
+            return NotImplemented
+        same_arrays = all(
+            getattr(self, n).shape == getattr(other, n).shape
+            and getattr(self, n).tobytes() == getattr(other, n).tobytes()
+            for n in _ARRAYS
+        )
+        return same_arrays and self.events == other.events and self.metadata == other.metadata
+
+    __hash__ = None  # type: ignore[assignment]
+
+    # ------------------------------------------------------------------ output
+    def save(self, path: str | Path) -> Path:
+        """Write the log as a compressed ``.npz`` file (see :mod:`quadsim.logs`).
+
+        Parameters
+        ----------
+        path : str or Path
+            Destination; ``.npz`` is appended when the name has another suffix (NumPy's rule).
+
+        Returns
+        -------
+        Path
+            The file written.
+        """
+        target = Path(path)
+        if target.suffix != ".npz":
+            target = target.with_name(target.name + ".npz")
+        metadata = {
+            **self.metadata,
+            "events": [
+                {
+                    "time": e.time,
+                    "rotor_id": e.rotor_id,
+                    "label": e.label,
+                    "event": event_to_record(e.event),
+                }
+                for e in self.events
+            ],
+        }
+        text = json.dumps(metadata, allow_nan=False, sort_keys=True)
+        arrays = {name: getattr(self, name) for name in _ARRAYS}
+        np.savez_compressed(target, metadata=np.array(text), **arrays)
+        return target
+
+    def column_names(self, *, units: bool = False) -> list[str]:
+        """Names of the columns of :meth:`to_csv` and :meth:`to_dataframe`.
+
+        ``time``, the 12 state names, the 4 control names, ``omega2_cmd_M1..``, ``mu_M1..``.
+        With ``units=True`` each name is followed by its unit in brackets (``"x_e [m]"``).
+        """
+        rotors = [f"M{i + 1}" for i in range(self.n_rotors)]
+        pairs = [
+            ("time", "s"),
+            *((n, STATE_UNITS[n]) for n in STATE_NAMES),
+            *((n, _CONTROL_UNITS[n]) for n in CONTROL_NAMES),
+            *((f"omega2_cmd_{m}", "(rad/s)^2") for m in rotors),
+            *((f"mu_{m}", "1") for m in rotors),
+        ]
+        return [f"{n} [{u}]" if units else n for n, u in pairs]
+
+    def table(self) -> np.ndarray:
+        """All per-time columns as one (N+1, 1 + 12 + 4 + 2 n_rotors) float64 array.
+
+        The controls and rotor commands of a step sit on the row of the step's start time;
+        the last row (the final state, no step after it) holds NaN there.
+        """
+        n = self.n_steps
+        per_step = np.full((n + 1, CONTROL_SIZE + self.n_rotors), np.nan)
+        per_step[:n, :CONTROL_SIZE] = self.controls
+        per_step[:n, CONTROL_SIZE:] = self.rotor_commands
+        return np.column_stack([self.times, self.states, per_step, self.mu])
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write :meth:`table` as CSV with a header of names and units (``"x_e [m]"``).
+
+        Floats are written by their shortest round-trip repr; the last row's empty cells are
+        the steps that do not exist (see :meth:`table`). Metadata and events are not in the
+        CSV: keep the ``.npz`` log for them.
+
+        Returns
+        -------
+        Path
+            The file written.
+        """
+        target = Path(path)
+        with target.open("w", newline="", encoding="utf-8") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(self.column_names(units=True))
+            for row in self.table():
+                writer.writerow(["" if math.isnan(v) else repr(float(v)) for v in row])
+        return target
+
+    def to_dataframe(self) -> Any:
+        """Return :meth:`table` as a pandas DataFrame (pandas is the ``pandas`` extra).
+
+        Columns are :meth:`column_names`; ``df.attrs["units"]`` maps each to its unit and
+        ``df.attrs["metadata"]`` holds the log's metadata.
+
+        Raises
+        ------
+        ImportError
+            If pandas is not installed (the message names the extra).
+        """
+        try:
+            import pandas as pd
+        except ImportError as exc:
+            raise ImportError(
+                "FlightLog.to_dataframe needs pandas: install the 'pandas' extra "
+                "(pip install 'quadsim[pandas]')"
+            ) from exc
+        names = self.column_names()
+        frame = pd.DataFrame(self.table(), columns=names)
+        units = [name.split(" [", 1)[1][:-1] for name in self.column_names(units=True)]
+        frame.attrs["units"] = dict(zip(names, units, strict=True))
+        frame.attrs["metadata"] = dict(self.metadata)
+        return frame
+
+
+def load_log(path: str | Path) -> FlightLog:
+    """Read a flight log written by :meth:`FlightLog.save`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.npz`` file.
+
+    Returns
+    -------
+    FlightLog
+        Equal, bit for bit, to the log that was saved.
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no such file.
+    ValueError
+        If the file is not a quadsim flight log, or of a newer format version.
+    """
+    source = Path(path)
+    try:
+        archive = np.load(source, allow_pickle=False)
+    except FileNotFoundError:
+        raise
+    except (OSError, ValueError, EOFError) as exc:
+        raise ValueError(f"{source}: not a quadsim flight log (unreadable as .npz: {exc})") from exc
+    if not isinstance(archive, np.lib.npyio.NpzFile):
+        raise ValueError(f"{source}: not a quadsim flight log (a .npy array, not an .npz)")
+    with archive:
+        missing = [name for name in ("metadata", *_ARRAYS) if name not in archive.files]
+        if missing:
+            raise ValueError(f"{source}: not a quadsim flight log (missing entries {missing})")
+        try:
+            metadata = json.loads(str(archive["metadata"]))
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{source}: metadata is not valid JSON ({exc})") from exc
+        if not isinstance(metadata, dict) or metadata.get("format") != LOG_FORMAT:
+            raise ValueError(
+                f"{source}: not a quadsim flight log (metadata format is not {LOG_FORMAT!r})"
+            )
+        version = metadata.get("format_version")
+        if not isinstance(version, int) or version > LOG_FORMAT_VERSION:
+            raise ValueError(
+                f"{source}: format_version {version!r} is not readable by quadsim "
+                f"{_version()} (reads up to {LOG_FORMAT_VERSION}); upgrade quadsim"
+            )
+        arrays = {name: archive[name] for name in _ARRAYS}
+    records = metadata.pop("events", [])
+    events = tuple(
+        FiredEvent(
+            r["time"], r["rotor_id"], r["label"], event_from_record(r["event"], f"events[{i}]")
+        )
+        for i, r in enumerate(records)
+    )
+    try:
+        return FlightLog(**arrays, events=events, metadata=metadata)
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from exc
+
+
+def _allocator_record(allocator: XConfigAllocator) -> dict[str, float]:
+    return {"k_T": allocator.k_T, "k_M": allocator.k_M, "arm_length": allocator.arm_length}
+
+
+def _version() -> str:
+    from quadsim import __version__
+
+    return __version__
