@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) examples/spec_quickstart.py
+	$(VENV)/bin/quadsim demo --out out/demo
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
