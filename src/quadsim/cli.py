@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import math
+import re
 import sys
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -44,6 +45,7 @@ import numpy as np
 
 from quadsim.allocation import default_allocator
 from quadsim.damage import LANZON_M1_LOSS, LU_M1_50PCT_LOSS, WEAR_DEGRADATION_M3, DamageProfile
+from quadsim.damage.profile import check_event_rotor
 from quadsim.envs.quadrotor import ActionMode, NonlinearQuadrotorEnv
 from quadsim.integrators import Integrator
 from quadsim.logs import FlightLog, event_from_record, load_log
@@ -261,7 +263,9 @@ def _read_toml(path: Path, text: str) -> tuple[Any, dict[tuple, int]]:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         # The message ends "(at line L, column C)".
-        raise ScenarioError(f"not valid TOML: {exc}", "syntax", str(path)) from exc
+        found = re.search(r"at line (\d+)", str(exc))
+        line = int(found.group(1)) if found else None
+        raise ScenarioError(f"not valid TOML: {exc}", "syntax", str(path), line) from exc
     return data, _toml_lines(text)
 
 
@@ -484,10 +488,14 @@ def build_scenario(
         raise source.error(("events",), f"must be a list of event tables, got {records!r}")
     for i, record in enumerate(records):
         try:
-            events.append(event_from_record(record, f"events[{i}]"))
+            event = event_from_record(record, f"events[{i}]")
+            check_event_rotor(event, default_allocator(params).n_rotors, f"events[{i}]")
         except (TypeError, ValueError) as exc:
             message = str(exc).removeprefix(f"events[{i}]: ").removeprefix(f"events[{i}].")
-            raise source.error(("events", i), message) from exc
+            field = message.split(" ", 1)[0]
+            key = ("events", i, field) if isinstance(record, Mapping) and field in record else ()
+            raise source.error(key or ("events", i), message) from exc
+        events.append(event)
     try:
         profile = DamageProfile(events) if events else None
     except (TypeError, ValueError) as exc:
@@ -697,7 +705,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         try:
             log = fly(scenario, progress=progress)
         except ValueError as exc:
-            raise source.error(("initial_state",), str(exc)) from exc
+            message = str(exc).removeprefix("initial_state: ")
+            raise source.error(("initial_state",), message) from exc
     output = Path(args.output or f"{scenario.name}.npz")
     try:
         written = log.save(output)
