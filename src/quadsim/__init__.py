@@ -4,6 +4,14 @@ The public API is flat: ``quadsim.NonlinearQuadrotor``, ``quadsim.QuadrotorParam
 See the documentation in ``docs/`` for frames, units and conventions.
 """
 
+from quadsim.aero import (
+    AeroOptions,
+    GroundEffect,
+    QuadraticDrag,
+    RotationalDamping,
+    RotorDrag,
+    extended_ode_6dof,
+)
 from quadsim.airframes import Airframe, available_airframes, load_airframe
 from quadsim.allocation import XConfigAllocator, default_allocator
 from quadsim.batch import BatchQuadrotor, VehicleStatus
@@ -41,6 +49,7 @@ from quadsim.envs import (
 from quadsim.errors import GimbalLockError, NonFiniteStateError, SimulationError
 from quadsim.integrators import Integrator, euler_step, rk4_step
 from quadsim.model import ModelBase, NonlinearQuadrotor
+from quadsim.model_extended import ExtendedQuadrotor
 from quadsim.model_quaternion import QuaternionQuadrotor
 from quadsim.params import QuadrotorParameters, default_parameters
 from quadsim.state import (
@@ -50,6 +59,7 @@ from quadsim.state import (
     STATE_NAMES,
     set_initial_state,
 )
+from quadsim.wind import ConstantWind, DrydenTurbulence, Gust1Cosine
 
 __version__ = "0.1.0"
 
@@ -62,25 +72,34 @@ __all__ = [
     "STATE_INDEX",
     "STATE_NAMES",
     "WEAR_DEGRADATION_M3",
+    "AeroOptions",
     "Airframe",
     "BatchQuadrotor",
+    "ConstantWind",
     "DamageEvent",
     "DamageLogEntry",
     "DamageProfile",
+    "DrydenTurbulence",
+    "ExtendedQuadrotor",
     "GimbalLockError",
+    "GroundEffect",
+    "Gust1Cosine",
     "Integrator",
     "ModelBase",
     "MotorEfficiencyDecay",
     "NonFiniteStateError",
     "NonlinearQuadrotor",
     "NonlinearQuadrotorEnv",
+    "QuadraticDrag",
     "QuadrotorFaultRecoveryEnv",
     "QuadrotorHoverEnv",
     "QuadrotorParameters",
     "QuaternionQuadrotor",
+    "RotationalDamping",
     "RotorDamageEvent",
     "RotorDamageManager",
     "RotorDamageState",
+    "RotorDrag",
     "RotorLossEvent",
     "SimulationError",
     "TerminationReason",
@@ -93,6 +112,7 @@ __all__ = [
     "euler_state_to_quaternion_state",
     "euler_step",
     "euler_to_quaternion",
+    "extended_ode_6dof",
     "load_airframe",
     "quadrotor_ode_6dof",
     "quaternion_ode_6dof",
