@@ -12,6 +12,7 @@ HERE = Path(__file__).resolve().parent
 
 
 def main() -> None:
+    """Fly the M1 loss from 10 m up and save its overview and state figures."""
     scenario = build_scenario(
         {"name": "lanzon_m1_loss", "damage": "lanzon_m1_loss", "initial_state": {"z_e": -10.0}}
     )
