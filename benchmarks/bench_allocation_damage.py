@@ -1,86 +1,64 @@
-"""Benchmark the allocator and the damage manager's per-step cost.
+"""The allocator and the damage manager's per-step cost.
 
-Run: .venv/bin/python benchmarks/bench_allocation_damage.py
-
-Prints medians of 7 runs after a warm-up (which also compiles the allocator kernel):
-``RotorDamageManager.update`` on a step with no pending event, ``mix``/``unmix`` on one vehicle,
-and on 1e6 vehicles with the effective bandwidth (bytes read + written per call / time).
+Rows: ``RotorDamageManager.update`` on a step with no pending event; ``mix``/``unmix`` on one
+vehicle; and on 1e6 vehicles, with the effective bandwidth (bytes read + written per call over
+time) against ``np.copy`` of the same batch, the memory-bandwidth reference.
 """
 
 from __future__ import annotations
 
-import statistics
-import time
-
 import numpy as np
+from timing import HEADER, Timing, machine, measure, measure_block, row
 
 from quadsim import LANZON_M1_LOSS, RotorDamageManager, XConfigAllocator
 
-REPEATS = 7
+UPDATE_CALLS = 100_000
 
 
-def median_seconds(run, calls):
-    run()
-    samples = []
-    for _ in range(REPEATS):
-        start = time.perf_counter()
-        run()
-        samples.append((time.perf_counter() - start) / calls)
-    return statistics.median(samples)
-
-
-def bench_update(calls=200_000):
+def _manager_update() -> Timing:
     dt = 1e-6
-    times = [k * dt for k in range(calls + 1)]
+    times = [k * dt for k in range(UPDATE_CALLS + 1)]
 
     def run():
         manager = RotorDamageManager(LANZON_M1_LOSS)
         manager.update(0.0, 0.0, 0.0)
         update = manager.update
-        for k in range(calls):
+        for k in range(UPDATE_CALLS):
             update(times[k + 1], times[k], dt)
 
-    return median_seconds(run, calls)
+    t = measure_block(run, runs=7)
+    return Timing(t.median / UPDATE_CALLS, t.low / UPDATE_CALLS, t.high / UPDATE_CALLS)
 
 
-def bench_single(function, value, calls=100_000):
-    def run():
-        for _ in range(calls):
-            function(value)
-
-    return median_seconds(run, calls)
-
-
-def bench_batch(function, value):
-    return median_seconds(lambda: function(value), 1)
-
-
-def main():
+def rows() -> list[str]:
+    """Benchmark rows for the table of ``make bench``."""
     alloc = XConfigAllocator()
     rng = np.random.default_rng(0)
     one = rng.uniform(0.0, 1e6, size=4)
     batch = rng.uniform(0.0, 1e6, size=(1_000_000, 4))
     virtual = alloc.mix(batch)
     nbytes = 2 * batch.nbytes
-
-    rows = [
-        ("RotorDamageManager.update, no pending event", bench_update(), "us/call"),
-        ("mix, one vehicle", bench_single(alloc.mix, one), "us"),
-        ("unmix, one vehicle", bench_single(alloc.unmix, virtual[0]), "us"),
-    ]
-    for label, seconds, unit in rows:
-        print(f"{label:<45} {seconds * 1e6:8.3f} {unit}")
+    out = [
+        row("RotorDamageManager.update, no pending event", 1, _manager_update(), "µs", 1e6),
+        row("XConfigAllocator.mix", 1, measure(lambda: alloc.mix(one), calls=50_000), "µs", 1e6),
+        row("XConfigAllocator.unmix", 1, measure(lambda: alloc.unmix(virtual[0]), calls=50_000),
+            "µs", 1e6),
+    ]  # fmt: skip
+    copy = measure_block(lambda: np.copy(batch), runs=7)
     for name, function, value in (("mix", alloc.mix, batch), ("unmix", alloc.unmix, virtual)):
-        seconds = bench_batch(function, value)
-        print(
-            f"{name + ', 1e6 vehicles':<45} {seconds * 1e3:8.3f} ms "
-            f"({nbytes / seconds / 1e9:5.1f} GB/s effective, {nbytes / 1e6:.0f} MB moved)"
+        t = measure_block(lambda function=function, value=value: function(value), runs=7)
+        bandwidth = (
+            f"{nbytes / t.median / 1e9:.1f} GB/s vs np.copy {nbytes / copy.median / 1e9:.1f}"
         )
-    copy_seconds = bench_batch(np.copy, batch)
-    print(
-        f"{'reference: np.copy of the (1e6, 4) batch':<45} {copy_seconds * 1e3:8.3f} ms "
-        f"({nbytes / copy_seconds / 1e9:5.1f} GB/s)"
-    )
+        out.append(row(f"XConfigAllocator.{name}", "1e6", t, "ms", 1e3, bandwidth))
+    return out
+
+
+def main() -> None:
+    print(f"machine: {machine()}")
+    print(HEADER)
+    for line in rows():
+        print(line)
 
 
 if __name__ == "__main__":

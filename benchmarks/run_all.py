@@ -10,7 +10,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from timing import HEADER, machine
 
-SCRIPTS = ["bench_model", "bench_env", "bench_batch"]
+SCRIPTS = ["bench_model", "bench_env", "bench_allocation_damage", "bench_batch", "bench_vector"]
 
 
 def main() -> None:

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from quadsim import QuadrotorParameters, XConfigAllocator, default_allocator
-from quadsim.allocation import _apply_rows
+from quadsim.allocation import _apply_rows, _count_rejected
 
 K_T, K_M, ARM = 7.5e-6, 1.2e-7, 0.225
 A = ARM / math.sqrt(2.0)
@@ -142,9 +142,15 @@ def test_compiled_product_matches_numpy_reference(alloc):
     rng = np.random.default_rng(5)
     rows = rng.uniform(0.0, 1e6, size=(64, 4))
     out = np.empty_like(rows)
-    assert _apply_rows(alloc.matrix, rows, out, 0.0) == 0
+    _apply_rows(alloc.matrix, rows, out)
     reference = np.einsum("ij,kj->ki", alloc.matrix, rows)
     np.testing.assert_allclose(out, reference, rtol=1e-13, atol=1e-15)
+
+
+def test_rejection_count_sees_negative_nan_and_inf():
+    flat = np.array([1.0, -1e-300, np.nan, np.inf, -np.inf, 0.0, 5.0])
+    assert _count_rejected(flat, 0.0) == 4
+    assert _count_rejected(flat, -np.inf) == 3
 
 
 @pytest.mark.parametrize("shape", [(4,), (1, 4), (7, 4), (2, 3, 4), (0, 4)])
