@@ -60,12 +60,16 @@ def _count_rejected(flat, lower):
 
 
 @njit(cache=True, nogil=True)
-def _apply_rows(matrix, rows, out):
+def _apply_rows(matrix, rows, out, lower):
     """Write ``matrix @ rows[k]`` to ``out[k]`` for every row (``matrix`` 4x4, rows (N, 4)).
 
-    The matrix entries are hoisted into scalars and each output is summed in column order, so
-    LLVM vectorises the loop over rows.
+    First counts the rejected entries (:func:`_count_rejected`) and, if there are any, returns
+    that count without writing. The matrix entries are hoisted into scalars and each output is
+    summed in column order, so LLVM vectorises both loops. Returns 0 on success.
     """
+    rejected = _count_rejected(rows.reshape(-1), lower)
+    if rejected:
+        return rejected
     m00, m01, m02, m03 = matrix[0, 0], matrix[0, 1], matrix[0, 2], matrix[0, 3]
     m10, m11, m12, m13 = matrix[1, 0], matrix[1, 1], matrix[1, 2], matrix[1, 3]
     m20, m21, m22, m23 = matrix[2, 0], matrix[2, 1], matrix[2, 2], matrix[2, 3]
@@ -76,6 +80,7 @@ def _apply_rows(matrix, rows, out):
         out[k, 1] = 0.0 + m10 * a + m11 * b + m12 * c + m13 * d
         out[k, 2] = 0.0 + m20 * a + m21 * b + m22 * c + m23 * d
         out[k, 3] = 0.0 + m30 * a + m31 * b + m32 * c + m33 * d
+    return 0
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
@@ -271,7 +276,8 @@ class XConfigAllocator:
     def _apply(self, matrix: np.ndarray, value: Any, name: str, lower: float) -> np.ndarray:
         values = as_real_array(value, name, self.ROTOR_COUNT)
         rows = np.ascontiguousarray(values.reshape(-1, self.ROTOR_COUNT))
-        if _count_rejected(rows.reshape(-1), lower):
+        out = np.empty(rows.shape)
+        if _apply_rows(matrix, rows, out, lower):
             accepted = (values >= lower) & np.isfinite(values)
             where = tuple(int(i) for i in np.argwhere(~accepted)[0])
             expected = "finite and >= 0" if lower == 0.0 else "finite"
@@ -279,8 +285,6 @@ class XConfigAllocator:
                 f"{name} must be {expected}, got {float(values[where])!r} at index {where} "
                 f"(shape {values.shape})"
             )
-        out = np.empty(rows.shape)
-        _apply_rows(matrix, rows, out)
         return out.reshape(values.shape)
 
 

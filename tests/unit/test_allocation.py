@@ -142,7 +142,7 @@ def test_compiled_product_matches_numpy_reference(alloc):
     rng = np.random.default_rng(5)
     rows = rng.uniform(0.0, 1e6, size=(64, 4))
     out = np.empty_like(rows)
-    _apply_rows(alloc.matrix, rows, out)
+    assert _apply_rows(alloc.matrix, rows, out, 0.0) == 0
     reference = np.einsum("ij,kj->ki", alloc.matrix, rows)
     np.testing.assert_allclose(out, reference, rtol=1e-13, atol=1e-15)
 
