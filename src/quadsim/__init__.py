@@ -52,6 +52,7 @@ from quadsim.model import ModelBase, NonlinearQuadrotor
 from quadsim.model_extended import ExtendedQuadrotor
 from quadsim.model_quaternion import QuaternionQuadrotor
 from quadsim.params import QuadrotorParameters, default_parameters
+from quadsim.rotors import MotorLag
 from quadsim.state import (
     CONTROL_INDEX,
     CONTROL_NAMES,
@@ -87,6 +88,7 @@ __all__ = [
     "Integrator",
     "ModelBase",
     "MotorEfficiencyDecay",
+    "MotorLag",
     "NonFiniteStateError",
     "NonlinearQuadrotor",
     "NonlinearQuadrotorEnv",
