@@ -52,6 +52,7 @@ from quadsim._kernels import (
     advance_rotor_piece,
     command_to_rotors,
     effective_mix_into,
+    effectiveness,
     sincos,
     sincos_reduced,
 )
@@ -63,6 +64,8 @@ __all__ = [
     "advance_batch_serial",
     "advance_rotor_batch",
     "commands_to_rotors_batch",
+    "commands_to_rotors_serial",
+    "effectiveness_rows",
 ]
 
 CHUNK = 64
@@ -345,7 +348,7 @@ def advance_batch_serial(x, u, params, dt, method, n_steps, status, steps_done, 
 @njit(**_JIT, parallel=True)
 def commands_to_rotors_batch(commands, virtual, unmix, omega_sq_min, omega_sq_max, omega_sq,
                              omega_sq_sat, flags):  # fmt: skip
-    """:func:`quadsim._kernels.command_to_rotors` for every row of ``commands`` (N, 4).
+    """:func:`quadsim._kernels.command_to_rotors` for every row of ``commands`` (N, 4), threaded.
 
     Writes ``omega_sq`` and ``omega_sq_sat`` (N, n_rotors) and the per-row result code to
     ``flags`` (N,): ``STATUS_BAD_INPUT``, 1 (a rotor saturates) or 0.
@@ -354,6 +357,25 @@ def commands_to_rotors_batch(commands, virtual, unmix, omega_sq_min, omega_sq_ma
         flags[i] = command_to_rotors(
             commands[i], virtual, unmix, omega_sq_min, omega_sq_max, omega_sq[i], omega_sq_sat[i]
         )
+
+
+@njit(**_JIT)
+def commands_to_rotors_serial(commands, virtual, unmix, omega_sq_min, omega_sq_max, omega_sq,
+                              omega_sq_sat, flags):  # fmt: skip
+    """:func:`commands_to_rotors_batch` on the calling thread (small batches)."""
+    for i in range(commands.shape[0]):
+        flags[i] = command_to_rotors(
+            commands[i], virtual, unmix, omega_sq_min, omega_sq_max, omega_sq[i], omega_sq_sat[i]
+        )
+
+
+@njit(**_JIT)
+def effectiveness_rows(damage, t, rows, out):
+    """Write the effectiveness of rotor ``j`` of vehicle ``i`` at ``t[i]`` to ``out[i, j]``."""
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        for j in range(out.shape[1]):
+            out[i, j] = effectiveness(damage[i], j, t[i])
 
 
 @njit(**_JIT, parallel=True)

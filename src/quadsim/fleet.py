@@ -81,7 +81,9 @@ class Fleet:
         self.k = np.zeros(num_envs, dtype=np.int64)
         self.paths = [RotorPath(self.n_rotors, callback) for _ in range(num_envs)]
         self.damage = np.empty((num_envs, _kernels.DAMAGE_ROWS, self.n_rotors))
-        self.any_damage = False
+        self.active = np.zeros(num_envs, dtype=bool)
+        self.healthy = np.ones(num_envs, dtype=bool)
+        self.next_time = np.full(num_envs, np.inf)
         self.w2 = np.empty((num_envs, self.n_rotors))
         self.w2_sat = np.empty((num_envs, self.n_rotors))
         self.flags = np.empty(num_envs, dtype=np.int64)
@@ -91,12 +93,24 @@ class Fleet:
         self.paths[index].reset(profile)
         self.x[index] = x0
         self.k[index] = 0
-        self.damage[index] = self.paths[index].rows
-        self.any_damage = any(path.active for path in self.paths)
+        self._sync(index)
+
+    def _sync(self, i: int) -> None:
+        """Copy vehicle ``i``'s damage bookkeeping into the fleet's arrays."""
+        path = self.paths[i]
+        self.damage[i] = path.rows
+        self.active[i] = path.active
+        self.healthy[i] = path.healthy
+        self.next_time[i] = path.next_event_time
 
     def commands(self, actions: np.ndarray) -> np.ndarray:
         """Rotor commands of every sub-env; return the per-env saturation flags (bool)."""
-        _batch_kernels.commands_to_rotors_batch(
+        kernel = (
+            _batch_kernels.commands_to_rotors_batch
+            if self.n > _batch_kernels.CHUNK
+            else _batch_kernels.commands_to_rotors_serial
+        )
+        kernel(
             actions, self.virtual, self.unmix, self.w2_min, self.w2_max, self.w2, self.w2_sat,
             self.flags,
         )  # fmt: skip
@@ -132,24 +146,17 @@ class Fleet:
         t_next = self.t0 + (self.k + 1) * self.dt
         fired: dict[int, list] = {}
         cuts: dict[int, list[float]] = {}
-        healthy = np.ones(n, dtype=bool)
-        active = np.zeros(n, dtype=bool)
-        if self.any_damage:
-            for i in np.flatnonzero(stepped):
-                path = self.paths[i]
-                if not path.active:
-                    continue
-                active[i] = True
-                f, c = path.begin(float(t_prev[i]), float(t_next[i]))
-                if f:
-                    fired[i] = list(f)
-                    self.damage[i] = path.rows
-                if c:
-                    cuts[i] = c
-                healthy[i] = path.healthy
+        active = stepped & self.active
+        for i in np.flatnonzero(active & (self.next_time <= t_next)):
+            f, c = self.paths[i].begin(float(t_prev[i]), float(t_next[i]))
+            if f:
+                fired[i] = list(f)
+            if c:
+                cuts[i] = c
+            self._sync(i)
         no_cuts = np.ones(n, dtype=bool)
         no_cuts[list(cuts)] = False
-        direct = stepped & healthy & ~saturated & no_cuts
+        direct = stepped & self.healthy & ~saturated & no_cuts
         if not self.virtual:
             direct[:] = False
         rotor = stepped & ~direct & no_cuts
@@ -196,15 +203,15 @@ class Fleet:
             status[i] = st
             if f:
                 fired.setdefault(i, []).extend(f)
-            self.damage[i] = path.rows
-        mu_end = np.ones((n, self.n_rotors))
-        for i in np.flatnonzero(active):
-            path = self.paths[i]
-            f = path.end(float(t_next[i]))
+            self._sync(i)
+        for i in np.flatnonzero(active & (self.next_time <= t_next)):
+            f = self.paths[i].end(float(t_next[i]))
             if f:
                 fired.setdefault(i, []).extend(f)
-                self.damage[i] = path.rows
-            mu_end[i] = path.mu_at(float(t_next[i]))
+            self._sync(i)
+        mu_end = np.ones((n, self.n_rotors))
+        if active.any():
+            _batch_kernels.effectiveness_rows(self.damage, t_next, np.flatnonzero(active), mu_end)
         ok = stepped & (status == _kernels.STATUS_OK)
         if ok.all():
             self.x = out
