@@ -71,6 +71,7 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
         super().__init__(x0, selected_state_output, t0, dt, integrator, params=params)
         self._aero = aero
         self._aero_array = aero.as_array()
+        self._any_term = aero.any_on
         self._ext = np.zeros(EXTERNAL_SIZE)
         self._turbulence = None if aero.turbulence is None else aero.turbulence.generator(self.dt)
 
@@ -105,14 +106,14 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
         GimbalLockError, NonFiniteStateError
             As for the spec's model (the step is not taken).
         """
+        if not self._any_term and force_b is None and torque_b is None:
+            return super().run_step(u)
         ext = self._ext
         ext[:] = 0.0
         if force_b is not None:
             ext[0:3] = as_finite_vector(force_b, "force_b", 3)
         if torque_b is not None:
             ext[3:6] = as_finite_vector(torque_b, "torque_b", 3)
-        if not self._aero.any_on and force_b is None and torque_b is None:
-            return super().run_step(u)
         u_arr = as_finite_vector(u, "u", CONTROL_SIZE)
         k = self._k
         if k == self._controls.shape[0]:
