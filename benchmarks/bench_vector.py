@@ -8,8 +8,8 @@ from timing import HEADER, Timing, machine, measure_block, row
 
 import quadsim  # registers the ids; also gives the damage preset
 
-STEPS = 200  # env steps per timed call
-SIZES = [1, 64, 1024, 4096, 16384]
+STEPS = {False: 200, True: 50}  # env steps per timed call, without and with damage
+SIZES = {False: [1, 64, 1024, 4096, 16384], True: [1, 64, 1024, 4096]}
 SYNC_SIZES = [1, 64]
 
 
@@ -25,13 +25,15 @@ def _env_steps_per_second(mode: str, n: int, damaged: bool) -> Timing:
     env.reset(seed=0)
     actions = np.tile([1.5 * 9.81, 0.001, 0.0, 0.0], (n, 1))
 
+    steps = STEPS[damaged]
+
     def run():
-        for _ in range(STEPS):
+        for _ in range(steps):
             env.step(actions)
 
     t = measure_block(run, runs=5, warmup=1)
     env.close()
-    work = n * STEPS
+    work = n * steps
     return Timing(work / t.median, work / t.high, work / t.low)
 
 
@@ -44,7 +46,7 @@ def rows() -> list[str]:
         for n in SYNC_SIZES:
             out.append(row(f"SyncVectorEnv of single envs, {label}", n, sync[n], "M env-steps/s",
                            1e-6, "1x"))  # fmt: skip
-        for n in SIZES:
+        for n in SIZES[damaged]:
             native = _env_steps_per_second("vector_entry_point", n, damaged)
             ref = sync[min(n, SYNC_SIZES[-1])]
             out.append(row(f"native vector env, {label}", n, native, "M env-steps/s", 1e-6,
