@@ -19,6 +19,8 @@ nav:
   - Batch: batch.md
   - Airframes: airframes.md
   - Quaternion model: quaternion.md
+  - Aerodynamics and wind: aerodynamics.md
+  - Rotor dynamics: rotors.md
   - Validation: validation.md
   - Benchmarks: benchmarks.md
   - Limitations: limitations.md

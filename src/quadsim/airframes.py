@@ -21,10 +21,21 @@ from importlib import resources
 from typing import Any
 
 from quadsim._validation import check_positive
-from quadsim.allocation import XConfigAllocator
+from quadsim.allocation import XConfigAllocator, default_allocator
 from quadsim.params import QuadrotorParameters
 
-__all__ = ["Airframe", "available_airframes", "load_airframe", "resolve_params"]
+__all__ = [
+    "DEFAULT_OMEGA_MAX",
+    "Airframe",
+    "available_airframes",
+    "load_airframe",
+    "resolve_airframe",
+    "resolve_params",
+    "rotor_defaults",
+]
+
+DEFAULT_OMEGA_MAX = 1000.0
+"""Rotor speed bound (rad/s) of the spec's vehicle, used where no airframe gives one."""
 
 _DATA_FILE = "airframes.toml"
 _ROTOR_FIELDS = (
@@ -215,8 +226,10 @@ def load_airframe(name: str) -> Airframe:
     )
 
 
-def resolve_params(params: QuadrotorParameters | None, airframe: str | None) -> QuadrotorParameters:
-    """Return the vehicle parameters from ``params`` or an airframe preset name (not both).
+def resolve_airframe(
+    params: QuadrotorParameters | None, airframe: str | None
+) -> tuple[QuadrotorParameters, Airframe | None]:
+    """Return the vehicle parameters and the preset, from ``params`` or a preset name (not both).
 
     Parameters
     ----------
@@ -227,8 +240,9 @@ def resolve_params(params: QuadrotorParameters | None, airframe: str | None) -> 
 
     Returns
     -------
-    QuadrotorParameters
-        ``params``, the preset's, or the spec's default when both are ``None``.
+    tuple
+        ``(params, frame)``: ``params``, the preset's, or the spec's default when both are
+        ``None``; ``frame`` the :class:`Airframe` (``None`` unless ``airframe`` was given).
 
     Raises
     ------
@@ -238,11 +252,55 @@ def resolve_params(params: QuadrotorParameters | None, airframe: str | None) -> 
         If ``airframe`` is not a preset name.
     """
     if params is not None and airframe is not None:
-        raise TypeError("give params or airframe, not both")
+        raise TypeError(
+            "params and airframe are mutually exclusive (give one, not both), got "
+            f"params={type(params).__name__} and airframe={airframe!r}"
+        )
     if airframe is not None:
-        return load_airframe(airframe).params
+        frame = load_airframe(airframe)
+        return frame.params, frame
     if params is None:
-        return QuadrotorParameters()
+        return QuadrotorParameters(), None
     if not isinstance(params, QuadrotorParameters):
         raise TypeError(f"params must be a QuadrotorParameters, got {type(params).__name__}")
-    return params
+    return params, None
+
+
+def resolve_params(params: QuadrotorParameters | None, airframe: str | None) -> QuadrotorParameters:
+    """Return the vehicle parameters from ``params`` or an airframe preset name (not both).
+
+    The parameters of :func:`resolve_airframe` (same arguments and errors).
+
+    Returns
+    -------
+    QuadrotorParameters
+        ``params``, the preset's, or the spec's default when both are ``None``.
+    """
+    return resolve_airframe(params, airframe)[0]
+
+
+def rotor_defaults(
+    params: QuadrotorParameters, frame: Airframe | None
+) -> tuple[XConfigAllocator, float]:
+    """Return the allocator and rotor speed bound of a rotor-level model given none.
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+        The vehicle (its arm length, m).
+    frame : Airframe or None
+        The preset the vehicle came from, if any.
+
+    Returns
+    -------
+    tuple
+        ``(allocator, omega_max)``: the preset's :meth:`Airframe.allocator` where it has
+        ``k_T`` and ``k_M``, else the spec's coefficients with ``params.arm_length``; the
+        preset's ``omega_max`` (rad/s) where it has one, else :data:`DEFAULT_OMEGA_MAX`.
+    """
+    if frame is not None and frame.k_T is not None and frame.k_M is not None:
+        allocator = frame.allocator()
+    else:
+        allocator = default_allocator(params)
+    has_limit = frame is not None and frame.omega_max is not None
+    return allocator, frame.omega_max if has_limit else DEFAULT_OMEGA_MAX

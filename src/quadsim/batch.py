@@ -23,7 +23,8 @@ from quadsim._validation import (
     check_nonnegative_int,
     check_positive,
 )
-from quadsim.allocation import XConfigAllocator, default_allocator
+from quadsim.airframes import resolve_airframe, rotor_defaults
+from quadsim.allocation import XConfigAllocator
 from quadsim.damage.profile import DamageProfile
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
 from quadsim.fleet import Fleet
@@ -134,6 +135,11 @@ class BatchQuadrotor:
     params : QuadrotorParameters or sequence of QuadrotorParameters, optional
         One parameter set for all vehicles, or one per vehicle (length N). Keyword-only;
         default the spec's 1.5 kg platform.
+    airframe : str, optional
+        Name of an airframe preset (:func:`quadsim.airframes.available_airframes`) for every
+        vehicle, instead of ``params`` (keyword-only; giving both raises ``TypeError``). The
+        rotor path then defaults to the preset's allocator and ``omega_max``
+        (:func:`quadsim.airframes.rotor_defaults`).
     t0 : float
         Time of the initial states, s (keyword-only).
     command : {"virtual", "rotor"}
@@ -145,7 +151,8 @@ class BatchQuadrotor:
     allocator : XConfigAllocator, optional
         Mixer of the rotor path (keyword-only); default from the parameters' arm length.
     omega_min, omega_max : float
-        Rotor speed bounds of the rotor path, rad/s (keyword-only).
+        Rotor speed bounds of the rotor path, rad/s (keyword-only). ``omega_max=None``: the
+        ``airframe`` preset's, else 1000.
     damage_event_callback : callable, optional
         ``f(event, state)`` once per fired event (keyword-only).
 
@@ -192,7 +199,8 @@ class BatchQuadrotor:
         damage_profile: DamageProfile | Sequence[DamageProfile | None] | None = None,
         allocator: XConfigAllocator | None = None,
         omega_min: float = 0.0,
-        omega_max: float = 1000.0,
+        omega_max: float | None = None,
+        airframe: str | None = None,
         damage_event_callback: Callable[[Any, Any], None] | None = None,
     ) -> None:
         n = check_nonnegative_int(n_vehicles, "n_vehicles")
@@ -203,6 +211,9 @@ class BatchQuadrotor:
         method = Integrator(check_choice(integrator, "integrator", [m.value for m in Integrator]))
         self._dt = check_positive(dt, "dt")
         self._t0 = check_finite_real(t0, "t0")
+        frame = None
+        if airframe is not None:
+            params, frame = resolve_airframe(params, airframe)
         self._param_table, self._params = _parameter_table(params, n)
         self._integrator = method
         self._method_id = _METHOD_IDS[method]
@@ -215,19 +226,28 @@ class BatchQuadrotor:
         self._profiles = _profile_list(damage_profile, n)
         self._fleet: Fleet | None = None
         if command == "rotor" or damage_profile is not None:
-            self._fleet = self._make_fleet(allocator, omega_min, omega_max, damage_event_callback)
+            self._fleet = self._make_fleet(
+                allocator, omega_min, omega_max, damage_event_callback, frame
+            )
             self._rearm()
 
-    def _make_fleet(self, allocator: Any, omega_min: Any, omega_max: Any, callback: Any) -> Fleet:
+    def _make_fleet(
+        self, allocator: Any, omega_min: Any, omega_max: Any, callback: Any, frame: Any
+    ) -> Fleet:
+        shared = self._params if isinstance(self._params, QuadrotorParameters) else None
+        default_mixer, default_omega_max = rotor_defaults(
+            shared if shared is not None else self._params[0], frame
+        )
+        if omega_max is None:
+            omega_max = default_omega_max
         if allocator is None:
-            shared = self._params if isinstance(self._params, QuadrotorParameters) else None
             arms = {p.arm_length for p in self._params} if shared is None else set()
             if shared is None and len(arms) > 1:
                 raise ValueError(
                     "allocator: per-vehicle parameters with different arm lengths need an "
                     "explicit allocator (the fleet shares one mixer)"
                 )
-            allocator = default_allocator(shared if shared is not None else self._params[0])
+            allocator = default_mixer
         elif not isinstance(allocator, XConfigAllocator):
             raise TypeError(
                 f"allocator must be an XConfigAllocator or None, got {type(allocator).__name__}"

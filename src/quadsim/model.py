@@ -16,6 +16,7 @@ import numpy as np
 
 from quadsim import _kernels
 from quadsim._validation import as_finite_vector, check_choice, check_finite_real, check_positive
+from quadsim.airframes import resolve_params
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
 from quadsim.errors import GimbalLockError, NonFiniteStateError
 from quadsim.integrators import Integrator
@@ -99,14 +100,17 @@ class NonlinearQuadrotor(ModelBase):
         Fixed-step method.
     params : QuadrotorParameters, optional
         Vehicle parameters (keyword-only); default the spec's 1.5 kg platform.
+    airframe : str, optional
+        Name of an airframe preset (:func:`quadsim.airframes.available_airframes`), instead of
+        ``params`` (keyword-only).
 
     Raises
     ------
     ValueError
         On a wrong-sized or non-finite ``x0``, ``x0`` at gimbal lock, ``dt <= 0``, an unknown
-        integrator or an unknown selected state.
+        integrator, an unknown selected state or an unknown airframe.
     TypeError
-        On arguments of the wrong type.
+        On arguments of the wrong type, or both ``params`` and ``airframe``.
 
     Notes
     -----
@@ -130,6 +134,7 @@ class NonlinearQuadrotor(ModelBase):
         integrator: str = "rk4",
         *,
         params: QuadrotorParameters | None = None,
+        airframe: str | None = None,
     ) -> None:
         x0_arr = as_finite_vector(x0, "x0", STATE_SIZE)
         if abs(math.cos(x0_arr[STATE_INDEX["theta"]])) < GIMBAL_LOCK_COS_THRESHOLD:
@@ -138,10 +143,7 @@ class NonlinearQuadrotor(ModelBase):
                 f"(|cos(theta)| < {GIMBAL_LOCK_COS_THRESHOLD})"
             )
         method = Integrator(check_choice(integrator, "integrator", [m.value for m in Integrator]))
-        if params is None:
-            params = QuadrotorParameters()
-        elif not isinstance(params, QuadrotorParameters):
-            raise TypeError(f"params must be a QuadrotorParameters, got {type(params).__name__}")
+        params = resolve_params(params, airframe)
         self._selection = _selection_indices(selected_state_output)
         self._t0 = check_finite_real(t0, "t0")
         self._dt = check_positive(dt, "dt")

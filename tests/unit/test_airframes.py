@@ -4,8 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from quadsim import NonlinearQuadrotor, QuadrotorParameters
-from quadsim.airframes import Airframe, available_airframes, load_airframe
+from quadsim import BatchQuadrotor, NonlinearQuadrotor, NonlinearQuadrotorEnv, QuadrotorParameters
+from quadsim.airframes import DEFAULT_OMEGA_MAX, Airframe, available_airframes, load_airframe
+from quadsim.allocation import XConfigAllocator
 
 PARAM_FIELDS = {f.name for f in dataclasses.fields(QuadrotorParameters)}
 ROTOR_FIELDS = {"k_T", "k_M", "torque_to_thrust", "omega_max", "motor_tau", "rotor_inertia"}
@@ -125,3 +126,62 @@ def test_bad_rotor_constants_are_refused(kwargs, exc, match):
     kwargs = {"params": QuadrotorParameters(), **kwargs}
     with pytest.raises(exc, match=match):
         Airframe(name="test", **kwargs)
+
+
+@pytest.mark.parametrize("name", available_airframes())
+def test_models_envs_and_batch_take_an_airframe_by_name(name):
+    frame = load_airframe(name)
+    x0 = np.zeros(12)
+    u = [frame.params.hover_thrust, 0.0, 0.0, 0.0]
+    by_name = NonlinearQuadrotor(x0, airframe=name)
+    by_params = NonlinearQuadrotor(x0, params=frame.params)
+    assert by_name.params == frame.params
+    np.testing.assert_array_equal(by_name.run_step(u), by_params.run_step(u))
+    env = NonlinearQuadrotorEnv(x0, 5, airframe=name)
+    batch = BatchQuadrotor(3, x0, airframe=name)
+    assert env.params == frame.params and batch.params == frame.params
+    np.testing.assert_array_equal(env.step(u)[0], by_params.current_state)
+    np.testing.assert_array_equal(batch.step(u)[1], by_params.current_state)
+
+
+def test_rotor_path_defaults_come_from_the_airframe():
+    frame = load_airframe("crazyflie2")
+    env = NonlinearQuadrotorEnv(np.zeros(12), 5, action_space="rotor", airframe="crazyflie2")
+    assert env.allocator == frame.allocator()
+    assert env.omega_bounds == (0.0, frame.omega_max)
+    hover_w2 = np.full(4, frame.params.hover_thrust / (4 * frame.k_T))
+    np.testing.assert_allclose(env.step(hover_w2)[0], np.zeros(12), atol=1e-12)
+    batch = BatchQuadrotor(2, np.zeros(12), command="rotor", airframe="crazyflie2")
+    np.testing.assert_allclose(batch.step(hover_w2), np.zeros((2, 12)), atol=1e-12)
+    # Without a k_T the spec's coefficients are used with the preset's arm length.
+    mueller = NonlinearQuadrotorEnv(
+        np.zeros(12), 5, action_space="rotor", airframe="mueller_dandrea"
+    )
+    assert mueller.allocator == XConfigAllocator(arm_length=0.17)
+    assert mueller.omega_bounds == (0.0, DEFAULT_OMEGA_MAX)
+    # Without an airframe nothing changes.
+    assert NonlinearQuadrotorEnv(np.zeros(12), 5).omega_bounds == (0.0, 1000.0)
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda p: NonlinearQuadrotor(np.zeros(12), params=p, airframe="bebop2"),
+        lambda p: NonlinearQuadrotorEnv(np.zeros(12), 5, params=p, airframe="bebop2"),
+        lambda p: BatchQuadrotor(2, np.zeros(12), params=p, airframe="bebop2"),
+    ],
+    ids=["model", "env", "batch"],
+)
+def test_params_and_airframe_together_are_refused(make):
+    with pytest.raises(TypeError, match="params and airframe are mutually exclusive"):
+        make(QuadrotorParameters())
+
+
+def test_unknown_airframe_is_refused_everywhere():
+    for make in (
+        lambda: NonlinearQuadrotor(np.zeros(12), airframe="nope"),
+        lambda: NonlinearQuadrotorEnv(np.zeros(12), 5, airframe="nope"),
+        lambda: BatchQuadrotor(2, np.zeros(12), airframe="nope"),
+    ):
+        with pytest.raises(ValueError, match="airframe must be one of"):
+            make()

@@ -25,7 +25,8 @@ from quadsim._validation import (
     check_nonnegative,
     check_positive,
 )
-from quadsim.allocation import XConfigAllocator, default_allocator
+from quadsim.airframes import resolve_airframe, rotor_defaults
+from quadsim.allocation import XConfigAllocator
 from quadsim.damage.events import DamageEvent
 from quadsim.damage.manager import DamageLogEntry
 from quadsim.damage.profile import DamageProfile
@@ -143,16 +144,21 @@ class NonlinearQuadrotorEnv(gym.Env):
         Action mode, see :class:`ActionMode`.
     allocator : XConfigAllocator, optional
         Mixer for rotor commands; ``None`` builds :func:`~quadsim.default_allocator` from
-        ``params`` (its arm length).
+        ``params`` (its arm length), or the ``airframe`` preset's allocator where it has
+        ``k_T`` and ``k_M`` (:func:`quadsim.airframes.rotor_defaults`).
     damage_profile : DamageProfile, optional
         Events replayed every episode.
     damage_event_callback : callable, optional
         ``f(event, state)`` called once per fired event, after it is applied, with a read-only
         :class:`~quadsim.damage.RotorDamageState` snapshot.
     omega_min, omega_max : float
-        Rotor speed bounds, rad/s (``0 <= omega_min < omega_max``).
+        Rotor speed bounds, rad/s (``0 <= omega_min < omega_max``). ``omega_max=None``: the
+        ``airframe`` preset's, else 1000.
     params : QuadrotorParameters, optional
         Vehicle (keyword-only; default the spec's).
+    airframe : str, optional
+        Name of an airframe preset (:func:`quadsim.airframes.available_airframes`), instead of
+        ``params``; giving both raises ``TypeError``.
     reward_fn : callable, optional
         ``reward_fn(obs, action, next_obs, info) -> float``.
     render_mode : {"rgb_array", "human"}, optional
@@ -174,8 +180,9 @@ class NonlinearQuadrotorEnv(gym.Env):
         damage_profile: DamageProfile | None = None,
         damage_event_callback: Callable[[Any, Any], None] | None = None,
         omega_min: float = 0.0,
-        omega_max: float = 1000.0,
+        omega_max: float | None = None,
         params: QuadrotorParameters | None = None,
+        airframe: str | None = None,
         reward_fn: RewardFunction | None = None,
         render_mode: str | None = None,
     ) -> None:
@@ -192,12 +199,12 @@ class NonlinearQuadrotorEnv(gym.Env):
         step = check_positive(dt, "dt")
         method = Integrator(check_choice(integrator, "integrator", [m.value for m in Integrator]))
         mode = ActionMode(check_choice(action_space, "action_space", [m.value for m in ActionMode]))
-        if params is None:
-            params = QuadrotorParameters()
-        elif not isinstance(params, QuadrotorParameters):
-            raise TypeError(f"params must be a QuadrotorParameters, got {type(params).__name__}")
+        params, frame = resolve_airframe(params, airframe)
+        default_mixer, default_omega_max = rotor_defaults(params, frame)
+        if omega_max is None:
+            omega_max = default_omega_max
         if allocator is None:
-            allocator = default_allocator(params)
+            allocator = default_mixer
         elif not isinstance(allocator, XConfigAllocator):
             raise TypeError(
                 f"allocator must be an XConfigAllocator or None, got {type(allocator).__name__}"
