@@ -10,7 +10,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from timing import HEADER, machine
 
-SCRIPTS = ["bench_model", "bench_env", "bench_allocation_damage", "bench_batch", "bench_vector"]
+SCRIPTS = [
+    "bench_model",
+    "bench_env",
+    "bench_allocation_damage",
+    "bench_batch",
+    "bench_vector",
+    "bench_peers",
+]
 
 
 def main() -> None:
