@@ -1,27 +1,53 @@
-"""``ExtendedQuadrotor``: the spec's Euler model with opt-in aerodynamics, wind and disturbances.
+"""``ExtendedQuadrotor``: the spec's Euler model with opt-in aerodynamics, wind and rotor lag.
 
 It is :class:`~quadsim.model.NonlinearQuadrotor` (same state, history, errors and API) plus an
-:class:`~quadsim.aero.AeroOptions` and per-step external force and torque. A step with every term
-off and no external wrench runs the spec's own kernel (:func:`quadsim._kernels.step_into`), so it
-is the spec model bit for bit; otherwise it runs :func:`quadsim._ext_kernels.ext_step_into`.
+:class:`~quadsim.aero.AeroOptions`, per-step external force and torque, and optionally a motor
+lag (:class:`~quadsim.rotors.MotorLag`) that makes the rotor speeds part of the state. A step with
+every term off, no external wrench and no motor runs the spec's own kernel
+(:func:`quadsim._kernels.step_into`), so it is the spec model bit for bit; otherwise it runs
+:func:`quadsim._ext_kernels.ext_step_into`, or :func:`quadsim._rotor_kernels.lag_step_into` with
+the motor on.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from enum import Enum
 from typing import Any
 
 import numpy as np
 
-from quadsim import _ext_kernels, _kernels
-from quadsim._validation import as_finite_vector
+from quadsim import _ext_kernels, _kernels, _rotor_kernels
+from quadsim._validation import as_finite_vector, check_choice, check_nonnegative
 from quadsim.aero import EXTERNAL_SIZE, AeroOptions
-from quadsim.airframes import resolve_params
+from quadsim.airframes import resolve_airframe, rotor_defaults
+from quadsim.allocation import XConfigAllocator
 from quadsim.model import NonlinearQuadrotor
 from quadsim.params import QuadrotorParameters
-from quadsim.state import CONTROL_SIZE
+from quadsim.rotors import BatterySag, MotorLag
+from quadsim.state import CONTROL_SIZE, STATE_SIZE
 
-__all__ = ["ExtendedQuadrotor"]
+__all__ = ["ExtendedQuadrotor", "RotorCommand"]
+
+
+class RotorCommand(str, Enum):
+    """What :meth:`ExtendedQuadrotor.run_step`'s ``u`` means when a motor lag is on.
+
+    Members
+    -------
+    VIRTUAL
+        ``[T, tau_x, tau_y, tau_z]`` (N, N*m), unmixed to rotor speeds squared by the
+        allocator; negative squares become the lower speed limit.
+    OMEGA_SQ
+        Rotor speeds squared ``[w_1^2, .., w_n^2]``, (rad/s)^2, allocator (PX4 Quad-X) order.
+    OMEGA
+        Rotor speeds ``[w_1, .., w_n]``, rad/s.
+    """
+
+    VIRTUAL = "virtual"
+    OMEGA_SQ = "omega_sq"
+    OMEGA = "omega"
 
 
 class ExtendedQuadrotor(NonlinearQuadrotor):
@@ -37,18 +63,50 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
         Name of an airframe preset, instead of ``params``.
     aero : AeroOptions, optional
         The terms to switch on; default none (the spec's model).
+    motor : MotorLag, optional
+        First-order motor lag with speed and rate limits. With it the rotor speeds are state
+        (:attr:`rotor_speed`) and ``u`` is a rotor-level command (see ``command``). Default
+        none: ``u`` is ``[T, tau]`` acting at once.
+    command : {"virtual", "omega_sq", "omega"}
+        What ``u`` means with a motor (:class:`RotorCommand`); only ``"virtual"`` without.
+    allocator : XConfigAllocator, optional
+        Mixer between rotor speeds squared and ``[T, tau]`` (with a motor); default the
+        ``airframe`` preset's where it has ``k_T``/``k_M``, else
+        :func:`~quadsim.default_allocator` (:func:`quadsim.airframes.rotor_defaults`).
+    rotor_inertia : float
+        Inertia of one rotor about its axis, kg*m^2 (>= 0); with a motor it gives the
+        gyroscopic and rotor-acceleration torques (:func:`quadsim.rotors.rotor_reaction_torque`).
+        Default 0 (none).
+    rotor_speed0 : array_like, optional
+        Rotor speeds at ``t0``, rad/s, (n_rotors,), inside the motor's limits; default every
+        rotor at the hover speed ``sqrt(m g / sum(k_T))`` (clipped to the limits).
+    battery : BatterySag, optional
+        Voltage sag capping the rotor speed as the battery drains (needs a motor).
 
     Raises
     ------
     ValueError, TypeError
         As for :class:`~quadsim.model.NonlinearQuadrotor`; also for an unknown airframe, both
-        ``params`` and ``airframe``, or ``aero`` not an :class:`~quadsim.aero.AeroOptions`.
+        ``params`` and ``airframe``, an option of the wrong class, a rotor command or battery
+        without a motor, a negative ``rotor_inertia`` or a ``rotor_speed0`` of the wrong size
+        or outside the speed limits.
 
     Notes
     -----
     Turbulence (if set) is sampled once per step from its seeded generator and held over the
     step; :meth:`restart` restarts the series, so a rerun is identical. Constant wind and the
     gust are evaluated at every integrator stage time.
+
+    **Motor lag.** The rotor command is held over each step (zero-order hold) and clipped to
+    ``[omega_min, omega_max]`` (the battery's cap, if any, lowering ``omega_max``). Over the step
+    each rotor follows it exactly (:func:`quadsim.rotors.motor_speed_at`, rate limit included),
+    and every integrator stage reads the rotor speeds at its own time, so the rotor speeds at
+    the end of a step are exact and the airframe sees ``k_T Omega(t)**2`` through the allocator
+    to the integrator's accuracy. Where ``tau < dt`` the airframe step is split into
+    ``ceil(dt / tau)`` equal substeps, so that the integrator resolves the rotor transient and
+    the model tends to the instant-rotor one as ``tau -> 0``. :attr:`control_history` then
+    holds the ``[T, tau]`` delivered at the start of each step; :attr:`rotor_command_history`
+    the clipped commands, rad/s.
     """
 
     def __init__(
@@ -62,8 +120,14 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
         params: QuadrotorParameters | None = None,
         airframe: str | None = None,
         aero: AeroOptions | None = None,
+        motor: MotorLag | None = None,
+        command: str = "virtual",
+        allocator: XConfigAllocator | None = None,
+        rotor_inertia: float = 0.0,
+        rotor_speed0: Any | None = None,
+        battery: BatterySag | None = None,
     ) -> None:
-        params = resolve_params(params, airframe)
+        params, frame = resolve_airframe(params, airframe)
         if aero is None:
             aero = AeroOptions()
         elif not isinstance(aero, AeroOptions):
@@ -74,11 +138,126 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
         self._any_term = aero.any_on
         self._ext = np.zeros(EXTERNAL_SIZE)
         self._turbulence = None if aero.turbulence is None else aero.turbulence.generator(self.dt)
+        self._command = RotorCommand(
+            check_choice(command, "command", [c.value for c in RotorCommand])
+        )
+        self._motor = motor
+        self._battery = battery
+        if motor is None:
+            rotor_args = {"allocator": allocator, "rotor_speed0": rotor_speed0, "battery": battery}
+            given = [name for name, value in rotor_args.items() if value is not None]
+            if check_nonnegative(rotor_inertia, "rotor_inertia") != 0.0:
+                given.append("rotor_inertia")
+            if given:
+                raise ValueError(
+                    f"{', '.join(given)} need(s) motor=MotorLag(...): without a motor the "
+                    "rotors are not modelled"
+                )
+            if self._command is not RotorCommand.VIRTUAL:
+                raise ValueError(
+                    f"command={command!r} needs motor=MotorLag(...); without a motor u is "
+                    "[T, tau] (command='virtual')"
+                )
+            return
+        self._setup_rotors(params, frame, allocator, rotor_inertia, rotor_speed0)
+
+    def _setup_rotors(
+        self,
+        params: QuadrotorParameters,
+        frame: Any,
+        allocator: Any,
+        rotor_inertia: Any,
+        rotor_speed0: Any,
+    ) -> None:
+        motor = self._motor
+        if not isinstance(motor, MotorLag):
+            raise TypeError(f"motor must be a MotorLag or None, got {type(motor).__name__}")
+        if self._battery is not None and not isinstance(self._battery, BatterySag):
+            raise TypeError(
+                f"battery must be a BatterySag or None, got {type(self._battery).__name__}"
+            )
+        if allocator is None:
+            allocator = rotor_defaults(params, frame)[0]
+        elif not isinstance(allocator, XConfigAllocator):
+            raise TypeError(
+                f"allocator must be an XConfigAllocator or None, got {type(allocator).__name__}"
+            )
+        n = allocator.n_rotors
+        if rotor_speed0 is None:
+            hover = np.sqrt(params.hover_thrust / (n * allocator.k_T))
+            omega0 = np.full(n, min(max(hover, motor.omega_min), motor.omega_max))
+        else:
+            omega0 = as_finite_vector(rotor_speed0, "rotor_speed0", n)
+            outside = (omega0 < motor.omega_min) | (omega0 > motor.omega_max)
+            if outside.any():
+                raise ValueError(
+                    f"rotor_speed0 must lie in [omega_min, omega_max] = [{motor.omega_min!r}, "
+                    f"{motor.omega_max!r}] rad/s, got {omega0.tolist()!r}"
+                )
+        self._allocator = allocator
+        self._n_rotors = n
+        self._mix = np.ascontiguousarray(allocator.matrix)
+        self._unmix = np.ascontiguousarray(allocator.matrix_inverse)
+        self._spin = np.ascontiguousarray(allocator.rotor_spin, dtype=np.float64)
+        inertia = check_nonnegative(rotor_inertia, "rotor_inertia")
+        substeps = max(1, math.ceil(self.dt / motor.tau - 1e-9))
+        self._lag = np.array([motor.tau, motor.rate_max, inertia, substeps])
+        self._lag_work = np.empty((6, STATE_SIZE))
+        self._omega0 = omega0
+        self._u_stage = np.empty(CONTROL_SIZE)
+        capacity = self._controls.shape[0]
+        self._rotor_states = np.empty((capacity + 1, n))
+        self._rotor_cmds = np.empty((capacity, n))
+        self._restart_rotors()
+
+    def _restart_rotors(self) -> None:
+        self._rotor_states[0] = self._omega0
+        self._soc = np.empty(self._rotor_states.shape[0])
+        self._soc[0] = 1.0 if self._battery is None else self._battery.soc0
 
     @property
     def aero(self) -> AeroOptions:
         """The opt-in terms (frozen)."""
         return self._aero
+
+    @property
+    def motor(self) -> MotorLag | None:
+        """The motor lag, or ``None`` (rotor commands act at once; ``u`` is ``[T, tau]``)."""
+        return self._motor
+
+    def _need_motor(self, what: str) -> None:
+        if self._motor is None:
+            raise AttributeError(f"{what} exists only with motor=MotorLag(...)")
+
+    @property
+    def allocator(self) -> XConfigAllocator:
+        """The mixer of the rotor speeds (with a motor)."""
+        self._need_motor("allocator")
+        return self._allocator
+
+    @property
+    def rotor_speed(self) -> np.ndarray:
+        """Current rotor speeds, rad/s, (n_rotors,) copy (with a motor)."""
+        self._need_motor("rotor_speed")
+        return self._rotor_states[self._k].copy()
+
+    @property
+    def rotor_speed_history(self) -> np.ndarray:
+        """Rotor speeds at the times of :attr:`state_history`, rad/s, (step_count + 1, n)."""
+        self._need_motor("rotor_speed_history")
+        return self._rotor_states[: self._k + 1].copy()
+
+    @property
+    def rotor_command_history(self) -> np.ndarray:
+        """Clipped rotor speed commands held over each step, rad/s, (step_count, n)."""
+        self._need_motor("rotor_command_history")
+        return self._rotor_cmds[: self._k].copy()
+
+    @property
+    def state_of_charge(self) -> float:
+        """Battery state of charge in [0, 1] (1.0 without a battery; with a motor)."""
+        self._need_motor("state_of_charge")
+        return float(self._soc[self._k])
 
     def run_step(
         self, u: Any, *, force_b: Any | None = None, torque_b: Any | None = None
@@ -106,7 +285,7 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
         GimbalLockError, NonFiniteStateError
             As for the spec's model (the step is not taken).
         """
-        if not self._any_term and force_b is None and torque_b is None:
+        if self._motor is None and not self._any_term and force_b is None and torque_b is None:
             return super().run_step(u)
         ext = self._ext
         ext[:] = 0.0
@@ -114,6 +293,8 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
             ext[0:3] = as_finite_vector(force_b, "force_b", 3)
         if torque_b is not None:
             ext[3:6] = as_finite_vector(torque_b, "torque_b", 3)
+        if self._motor is not None:
+            return self._run_lag_step(u)
         u_arr = as_finite_vector(u, "u", CONTROL_SIZE)
         k = self._k
         if k == self._controls.shape[0]:
@@ -131,8 +312,67 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
             return self._states[k + 1].copy()
         return self._states[k + 1, self._selection]
 
+    def _rotor_command(self, u: Any) -> np.ndarray:
+        """Return the rotor speed command (rad/s) of ``u``, clipped to this step's limits."""
+        size = CONTROL_SIZE if self._command is RotorCommand.VIRTUAL else self._n_rotors
+        u_arr = as_finite_vector(u, "u", size)
+        motor = self._motor
+        if self._command is RotorCommand.OMEGA:
+            omega = u_arr
+        else:
+            omega_sq = self._unmix @ u_arr if self._command is RotorCommand.VIRTUAL else u_arr
+            omega = np.sqrt(np.maximum(omega_sq, 0.0))
+        high = motor.omega_max
+        if self._battery is not None:
+            high = max(self._battery.speed_cap(high, self._soc[self._k]), motor.omega_min)
+        return np.clip(omega, motor.omega_min, high)
+
+    def _grow_rotors(self) -> None:
+        capacity = self._controls.shape[0]
+        k = self._k
+        for name in ("_rotor_states", "_soc"):
+            old = getattr(self, name)
+            new = np.empty((capacity + 1, *old.shape[1:]))
+            new[: k + 1] = old[: k + 1]
+            setattr(self, name, new)
+        cmds = np.empty((capacity, self._n_rotors))
+        cmds[:k] = self._rotor_cmds[:k]
+        self._rotor_cmds = cmds
+
+    def _run_lag_step(self, u: Any) -> np.ndarray:
+        omega_cmd = self._rotor_command(u)
+        k = self._k
+        if k == self._controls.shape[0]:
+            self._grow()
+        if self._rotor_states.shape[0] != self._states.shape[0]:
+            self._grow_rotors()
+        ext = self._ext
+        if self._turbulence is not None:
+            ext[6:9] = self._turbulence.next()
+        self._rotor_cmds[k] = omega_cmd
+        status = _rotor_kernels.lag_step_into(
+            self._states, self._rotor_states, self._controls, k, omega_cmd, self.time, self.dt,
+            self._param_array, self._method_id, self._aero_array, ext, self._lag, self._mix,
+            self._spin, self._lag_work, self._u_stage,
+        )  # fmt: skip
+        if status != _kernels.STATUS_OK:
+            self._raise_for(status, self._controls[k].copy())
+        soc = self._soc[k]
+        if self._battery is not None:
+            soc = self._battery.drain(soc, self._rotor_states[k], self._allocator.k_M, self.dt)
+        self._soc[k + 1] = soc
+        self._k = k + 1
+        if self._selection is None:
+            return self._states[k + 1].copy()
+        return self._states[k + 1, self._selection]
+
     def restart(self) -> None:
-        """Return to ``x0`` at ``t0``, clear the history and restart the turbulence series."""
+        """Return to ``x0`` at ``t0``, clear the history and restart the turbulence series.
+
+        With a motor the rotor speeds return to ``rotor_speed0`` and the battery to ``soc0``.
+        """
         super().restart()
         if self._turbulence is not None:
             self._turbulence.reset()
+        if self._motor is not None:
+            self._restart_rotors()

@@ -36,9 +36,20 @@ from typing import Any
 import numpy as np
 from numba.extending import register_jitable
 
-from quadsim._validation import as_finite_vector, check_finite_real, check_positive
+from quadsim._validation import (
+    as_finite_vector,
+    check_finite_real,
+    check_positive,
+    check_unit_interval,
+)
 
-__all__ = ["MotorLag", "motor_rate_at", "motor_speed_at", "rotor_reaction_torque"]
+__all__ = [
+    "BatterySag",
+    "MotorLag",
+    "motor_rate_at",
+    "motor_speed_at",
+    "rotor_reaction_torque",
+]
 
 
 @register_jitable
@@ -129,6 +140,30 @@ class MotorLag:
             raise ValueError(f"rate_max must be > 0 (inf for no limit), got {rate!r}")
         object.__setattr__(self, "rate_max", rate)
 
+    @classmethod
+    def from_airframe(cls, frame: Any, **overrides: float) -> MotorLag:
+        """Build the lag of an :class:`~quadsim.airframes.Airframe` preset.
+
+        Parameters
+        ----------
+        frame : Airframe
+            Its ``motor_tau`` (s) and ``omega_max`` (rad/s) are used where it has them; the
+            class defaults otherwise.
+        **overrides : float
+            Fields to set explicitly (``tau``, ``omega_min``, ``omega_max``, ``rate_max``).
+
+        Returns
+        -------
+        MotorLag
+        """
+        values: dict[str, float] = {}
+        if frame.motor_tau is not None:
+            values["tau"] = frame.motor_tau
+        if frame.omega_max is not None:
+            values["omega_max"] = frame.omega_max
+        values.update(overrides)
+        return cls(**values)
+
     def advance(self, omega: Any, omega_cmd: Any, dt: float) -> np.ndarray:
         """Exact rotor speeds after ``dt`` with the clipped command held.
 
@@ -156,3 +191,76 @@ class MotorLag:
                 for w, c in zip(omega, cmd, strict=True)
             ]
         )
+
+
+@dataclass(frozen=True)
+class BatterySag:
+    r"""A battery whose voltage sags as it discharges, capping the rotor speed (frozen, validated).
+
+    A deliberately simple model: the open-circuit voltage falls linearly with the state of charge
+    ``soc`` (1 full, 0 empty), ``V = v_empty + (v_full - v_empty) * soc``, with no internal
+    resistance; the largest rotor speed scales with it (a DC motor's no-load speed is
+    proportional to its voltage), ``omega_max_eff = omega_max * V / v_full``. The charge drains
+    with the rotors' shaft power over the efficiency,
+
+    .. math::
+
+        \frac{d\,soc}{dt} = -\frac{\sum_i k_M \Omega_i^3}{\eta\, E}, \qquad
+        E = 3600 \cdot \text{capacity\_wh} \ \text{(J)},
+
+    evaluated with the rotor speeds at the start of each step (explicit Euler in ``soc``; the
+    drain over one step is tiny). ``soc`` stops at 0, where the cap stays at
+    ``omega_max * v_empty / v_full``.
+
+    Parameters
+    ----------
+    capacity_wh : float
+        Usable energy, W*h (> 0).
+    v_full, v_empty : float
+        Open-circuit voltage full and empty, V (``0 < v_empty < v_full``).
+    efficiency : float
+        Electrical-to-shaft efficiency ``eta`` (0 < eta <= 1); default 0.7.
+    soc0 : float
+        State of charge at the start, in [0, 1]; default 1.
+
+    Raises
+    ------
+    TypeError, ValueError
+        On a non-real value or one out of its range (the field is named).
+    """
+
+    capacity_wh: float = 50.0
+    v_full: float = 16.8
+    v_empty: float = 13.2
+    efficiency: float = 0.7
+    soc0: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "capacity_wh", check_positive(self.capacity_wh, "capacity_wh"))
+        full = check_positive(self.v_full, "v_full")
+        empty = check_positive(self.v_empty, "v_empty")
+        if not empty < full:
+            raise ValueError(f"need 0 < v_empty < v_full, got v_empty={empty!r}, v_full={full!r}")
+        object.__setattr__(self, "v_full", full)
+        object.__setattr__(self, "v_empty", empty)
+        eta = check_positive(self.efficiency, "efficiency")
+        if eta > 1.0:
+            raise ValueError(f"efficiency must be in (0, 1], got {eta!r}")
+        object.__setattr__(self, "efficiency", eta)
+        object.__setattr__(self, "soc0", check_unit_interval(self.soc0, "soc0"))
+
+    def voltage(self, soc: float) -> float:
+        """Open-circuit voltage at state of charge ``soc`` (in [0, 1]), V."""
+        return self.v_empty + (self.v_full - self.v_empty) * soc
+
+    def speed_cap(self, omega_max: float, soc: float) -> float:
+        """Largest rotor speed at ``soc``, rad/s: ``omega_max * V(soc) / v_full``."""
+        return omega_max * self.voltage(soc) / self.v_full
+
+    def drain(self, soc: float, omega: np.ndarray, k_M: float, dt: float) -> float:
+        """State of charge after ``dt`` s at rotor speeds ``omega`` (rad/s, (n,)), >= 0.
+
+        ``k_M`` is the rotor torque coefficient, N*m/(rad/s)^2.
+        """
+        power = k_M * float(np.sum(omega**3)) / self.efficiency
+        return max(soc - power * dt / (3600.0 * self.capacity_wh), 0.0)
