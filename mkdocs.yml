@@ -21,6 +21,7 @@ nav:
   - Quaternion model: quaternion.md
   - Aerodynamics and wind: aerodynamics.md
   - Rotor dynamics: rotors.md
+  - Sensors: sensors.md
   - Validation: validation.md
   - Benchmarks: benchmarks.md
   - Limitations: limitations.md

@@ -1,0 +1,77 @@
+"""Controllers as pure functions: ``control(state, reference, ctrl_state, gains, params)``.
+
+Each returns ``(command, new_ctrl_state)``; gains are frozen dataclasses, controller states
+are named tuples of arrays, and every controller but the NMPC is batched over leading axes.
+See ``docs/control.md`` for the equations, gains, units and sources.
+"""
+
+from quadsim.control.cascade import (
+    CascadeGains,
+    CascadeState,
+    cascade_control,
+    cascade_init,
+)
+from quadsim.control.ftc import (
+    FTCGains,
+    FTCState,
+    RelaxedHover,
+    declare_rotor_loss,
+    ftc_control,
+    ftc_init,
+    relaxed_hover,
+)
+from quadsim.control.geometric import (
+    GeometricGains,
+    GeometricState,
+    geometric_control,
+    geometric_init,
+)
+from quadsim.control.geometry import KinematicState, kinematic_state
+from quadsim.control.indi import INDIGains, INDIState, indi_control, indi_init
+from quadsim.control.lqr import LQRGains, design_lqr, hover_point, linearize, lqr_control
+from quadsim.control.mixing import torque_authority, virtual_to_rotor
+from quadsim.control.reference import (
+    Reference,
+    circle_reference,
+    helix_reference,
+    hover_reference,
+    lemniscate_reference,
+    step_reference,
+)
+
+__all__ = [
+    "CascadeGains",
+    "CascadeState",
+    "FTCGains",
+    "FTCState",
+    "GeometricGains",
+    "GeometricState",
+    "INDIGains",
+    "INDIState",
+    "KinematicState",
+    "LQRGains",
+    "Reference",
+    "RelaxedHover",
+    "cascade_control",
+    "cascade_init",
+    "circle_reference",
+    "declare_rotor_loss",
+    "design_lqr",
+    "ftc_control",
+    "ftc_init",
+    "geometric_control",
+    "geometric_init",
+    "helix_reference",
+    "hover_point",
+    "hover_reference",
+    "indi_control",
+    "indi_init",
+    "kinematic_state",
+    "lemniscate_reference",
+    "linearize",
+    "lqr_control",
+    "relaxed_hover",
+    "step_reference",
+    "torque_authority",
+    "virtual_to_rotor",
+]

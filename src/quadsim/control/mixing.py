@@ -1,0 +1,67 @@
+"""From a virtual command to rotor commands, and the vehicle's torque authority.
+
+Every controller of :mod:`quadsim.control` but the fault-tolerant one outputs the virtual
+command ``[T, tau_x, tau_y, tau_z]`` (N, N*m, body FRD). :func:`virtual_to_rotor` maps it to
+rotor speeds squared with the X-frame allocator's inverse and clips each rotor to its speed
+range: the plain saturation of a simple mixer (no priority between axes).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadsim.allocation import XConfigAllocator
+
+__all__ = ["torque_authority", "virtual_to_rotor"]
+
+
+def virtual_to_rotor(
+    command: np.ndarray,
+    allocator: XConfigAllocator,
+    omega_max: float,
+    omega_min: float = 0.0,
+) -> np.ndarray:
+    """Rotor speeds squared for a virtual command, yaw given up first, then clipped.
+
+    ``w2 = w2_rpt + s w2_yaw`` with ``w2_rpt = M^-1 [T, tau_x, tau_y, 0]``, ``w2_yaw = M^-1 [0,
+    0, 0, tau_z]`` and the largest ``s`` in ``[0, 1]`` that keeps every rotor inside
+    ``[omega_min^2, omega_max^2]`` (0 where ``w2_rpt`` is already outside); the result is
+    clipped to that range.
+
+    Parameters
+    ----------
+    command : numpy.ndarray
+        ``[T, tau_x, tau_y, tau_z]``, N and N*m, shape ``S + (4,)``.
+    allocator : XConfigAllocator
+        The vehicle's allocator (rotor ids in PX4 Quad-X order).
+    omega_max, omega_min : float
+        Rotor speed range, rad/s.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``omega^2``, (rad/s)^2, shape ``S + (4,)``.
+    """
+    command = np.asarray(command, dtype=np.float64)
+    inverse = allocator.matrix_inverse
+    low, high = omega_min**2, omega_max**2
+    w_rpt = command[..., 0:3] @ inverse[:, 0:3].T
+    w_yaw = command[..., 3:4] * inverse[:, 3]
+    room = np.where(w_yaw > 0.0, high - w_rpt, low - w_rpt)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(w_yaw != 0.0, room / w_yaw, np.inf)
+    scale = np.clip(np.min(ratio, axis=-1, keepdims=True), 0.0, 1.0)
+    return np.clip(w_rpt + scale * w_yaw, low, high)
+
+
+def torque_authority(allocator: XConfigAllocator, omega_max: float) -> np.ndarray:
+    """Largest body torques of the X frame, N*m, shape (3,): the normalised-torque scale.
+
+    Roll and pitch ``2 k_T (l / sqrt 2) omega_max^2`` (two rotors at full speed, two stopped),
+    yaw ``2 k_M omega_max^2``. PX4's rate gains act on torque normalised by these.
+    """
+    a = allocator.arm_length / np.sqrt(2.0)
+    w2 = omega_max**2
+    return np.array(
+        [2.0 * allocator.k_T * a * w2, 2.0 * allocator.k_T * a * w2, 2.0 * allocator.k_M * w2]
+    )
