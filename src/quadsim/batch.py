@@ -24,12 +24,13 @@ from quadsim._validation import (
     check_positive,
 )
 from quadsim.airframes import resolve_airframe, rotor_defaults
-from quadsim.allocation import XConfigAllocator
 from quadsim.damage.profile import DamageProfile
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
 from quadsim.fleet import Fleet
+from quadsim.frames import check_allocator
 from quadsim.integrators import Integrator
 from quadsim.params import QuadrotorParameters
+from quadsim.saturation import STRATEGY_IDS, check_strategy
 from quadsim.state import CONTROL_SIZE, STATE_INDEX, STATE_SIZE
 
 __all__ = ["BatchQuadrotor", "VehicleStatus"]
@@ -144,12 +145,19 @@ class BatchQuadrotor:
         Time of the initial states, s (keyword-only).
     command : {"virtual", "rotor"}
         What a control row means (keyword-only): ``[T, tau_x, tau_y, tau_z]`` (default) or
-        rotor speeds squared ``[w_1^2, .., w_4^2]`` in (rad/s)^2, PX4 Quad-X order.
+        rotor speeds squared ``[w_1^2, .., w_n^2]`` in (rad/s)^2, in the allocator's rotor
+        order (PX4 Quad-X, n = 4, for the default).
     damage_profile : DamageProfile or sequence of (DamageProfile or None), optional
         Rotor damage for every vehicle, or one profile per vehicle (keyword-only). Events take
         effect at exactly their time, as in :class:`~quadsim.NonlinearQuadrotorEnv`.
-    allocator : XConfigAllocator, optional
-        Mixer of the rotor path (keyword-only); default from the parameters' arm length.
+    allocator : XConfigAllocator or MultirotorAllocator, optional
+        Mixer of the rotor path (keyword-only; any object accepted by
+        :func:`~quadsim.frames.check_allocator`); default from the parameters' arm length.
+    saturation : {"clip", "priority", "px4"}, optional
+        Saturation strategy of the rotor path (keyword-only,
+        :class:`~quadsim.saturation.SaturationStrategy`). Giving it (``"clip"`` included)
+        turns the rotor path on, so the rotor limits apply to virtual controls too; ``None``
+        (default) keeps the path choice above, with the element-wise clip.
     omega_min, omega_max : float
         Rotor speed bounds of the rotor path, rad/s (keyword-only). ``omega_max=None``: the
         ``airframe`` preset's, else 1000.
@@ -197,7 +205,8 @@ class BatchQuadrotor:
         t0: float = 0.0,
         command: str = "virtual",
         damage_profile: DamageProfile | Sequence[DamageProfile | None] | None = None,
-        allocator: XConfigAllocator | None = None,
+        allocator: Any = None,
+        saturation: str | None = None,
         omega_min: float = 0.0,
         omega_max: float | None = None,
         airframe: str | None = None,
@@ -225,10 +234,21 @@ class BatchQuadrotor:
         self._command = check_choice(command, "command", ("virtual", "rotor"))
         self._profiles = _profile_list(damage_profile, n)
         self._fleet: Fleet | None = None
-        if command == "rotor" or damage_profile is not None:
+        strategy = None if saturation is None else check_strategy(saturation)
+        if strategy is not None and strategy.value != "clip" and command == "rotor":
+            raise ValueError(
+                f"saturation={strategy.value!r} needs command='virtual' (rotor commands are "
+                "clipped element-wise); got command='rotor'"
+            )
+        self._control_size = CONTROL_SIZE
+        if command == "rotor" or damage_profile is not None or strategy is not None:
             self._fleet = self._make_fleet(
                 allocator, omega_min, omega_max, damage_event_callback, frame
             )
+            if strategy is not None:
+                self._fleet.strategy = STRATEGY_IDS[strategy]
+            if command == "rotor":
+                self._control_size = self._fleet.n_rotors
             self._rearm()
 
     def _make_fleet(
@@ -248,10 +268,8 @@ class BatchQuadrotor:
                     "explicit allocator (the fleet shares one mixer)"
                 )
             allocator = default_mixer
-        elif not isinstance(allocator, XConfigAllocator):
-            raise TypeError(
-                f"allocator must be an XConfigAllocator or None, got {type(allocator).__name__}"
-            )
+        else:
+            allocator = check_allocator(allocator)
         w_min = check_nonnegative(omega_min, "omega_min")
         w_max = check_positive(omega_max, "omega_max")
         if not w_min < w_max:
@@ -297,17 +315,21 @@ class BatchQuadrotor:
         return np.array(arr, dtype=np.float64, order="C")
 
     def _check_controls(self, u: Any, name: str, n_steps: int | None) -> np.ndarray:
-        """Return ``u`` as a C-contiguous float64 (1, N, 4) or (n_steps, N, 4) array."""
-        arr = as_real_array(u, name, CONTROL_SIZE)
+        """Return ``u`` as a C-contiguous float64 (1, N, m) or (n_steps, N, m) array.
+
+        ``m`` is 4, or the rotor count for ``command="rotor"``.
+        """
+        size = self._control_size
+        arr = as_real_array(u, name, size)
         n = self._n
         if arr.ndim == 1:
-            arr = np.broadcast_to(arr, (1, n, CONTROL_SIZE))
-        elif arr.shape == (n, CONTROL_SIZE):
+            arr = np.broadcast_to(arr, (1, n, size))
+        elif arr.shape == (n, size):
             arr = arr[np.newaxis]
-        elif not (n_steps is not None and arr.shape == (n_steps, n, CONTROL_SIZE)):
-            shapes = f"({n}, {CONTROL_SIZE}) or ({CONTROL_SIZE},)"
+        elif not (n_steps is not None and arr.shape == (n_steps, n, size)):
+            shapes = f"({n}, {size}) or ({size},)"
             if n_steps is not None:
-                shapes += f" or (n_steps, {n}, {CONTROL_SIZE}) = ({n_steps}, {n}, {CONTROL_SIZE})"
+                shapes += f" or (n_steps, {n}, {size}) = ({n_steps}, {n}, {size})"
             raise ValueError(f"{name} must have shape {shapes}, got shape {arr.shape}")
         bad = _nonfinite_rows(arr)
         if bad.size:

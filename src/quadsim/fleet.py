@@ -11,9 +11,13 @@ from typing import Any
 import numpy as np
 
 from quadsim import _batch_kernels, _kernels
-from quadsim.allocation import XConfigAllocator
 from quadsim.damage.profile import DamageProfile
 from quadsim.rotor_path import RotorPath
+from quadsim.saturation import (
+    STRATEGY_CLIP,
+    commands_to_rotors_strategy_batch,
+    commands_to_rotors_strategy_serial,
+)
 from quadsim.state import CONTROL_SIZE, STATE_SIZE
 
 __all__ = ["Fleet"]
@@ -39,8 +43,8 @@ class Fleet:
         ``_kernels.METHOD_RK4`` or ``METHOD_EULER``.
     params : numpy.ndarray
         Kernel parameters, (1, 8) shared or (n, 8) per vehicle.
-    allocator : XConfigAllocator
-        The mixer.
+    allocator : XConfigAllocator or MultirotorAllocator
+        The mixer (``matrix`` (4, n), ``matrix_inverse`` (n, 4), ``n_rotors``).
     omega_bounds : tuple of float
         ``(omega_min, omega_max)``, rad/s.
     virtual : bool
@@ -49,6 +53,9 @@ class Fleet:
         ``callback(event, snapshot)`` once per fired damage event.
     t0 : float
         Time at ``k = 0``, s.
+    strategy : int
+        Saturation strategy id of :mod:`quadsim.saturation` (virtual commands only); default
+        the element-wise clip.
 
     The caller validates everything; this class trusts its input.
     """
@@ -60,16 +67,18 @@ class Fleet:
         dt: float,
         method: int,
         params: np.ndarray,
-        allocator: XConfigAllocator,
+        allocator: Any,
         omega_bounds: tuple[float, float],
         virtual: bool,
         callback: Any = None,
         t0: float = 0.0,
+        strategy: int = STRATEGY_CLIP,
     ) -> None:
         self.n = n
         self.dt = dt
         self.t0 = t0
         self.virtual = virtual
+        self.strategy = strategy
         self.unmix = np.ascontiguousarray(allocator.matrix_inverse)
         self.mix = np.ascontiguousarray(allocator.matrix)
         self.w2_min, self.w2_max = omega_bounds[0] ** 2, omega_bounds[1] ** 2
@@ -105,6 +114,17 @@ class Fleet:
 
     def commands(self, actions: np.ndarray) -> np.ndarray:
         """Rotor commands of every sub-env; return the per-env saturation flags (bool)."""
+        if self.strategy != STRATEGY_CLIP and self.virtual:
+            strategy_kernel = (
+                commands_to_rotors_strategy_batch
+                if self.n > _batch_kernels.CHUNK
+                else commands_to_rotors_strategy_serial
+            )
+            strategy_kernel(
+                actions, self.unmix, self.w2_min, self.w2_max, self.strategy, self.w2,
+                self.w2_sat, self.flags,
+            )  # fmt: skip
+            return self._flags_checked(actions)
         kernel = (
             _batch_kernels.commands_to_rotors_batch
             if self.n > _batch_kernels.CHUNK
@@ -114,6 +134,10 @@ class Fleet:
             actions, self.virtual, self.unmix, self.w2_min, self.w2_max, self.w2, self.w2_sat,
             self.flags,
         )  # fmt: skip
+        return self._flags_checked(actions)
+
+    def _flags_checked(self, actions: np.ndarray) -> np.ndarray:
+        """Raise on a non-finite action; else return the per-env saturation flags (bool)."""
         bad = np.flatnonzero(self.flags == _kernels.STATUS_BAD_INPUT)
         if bad.size:
             raise ValueError(
@@ -232,9 +256,18 @@ class Fleet:
 
     @classmethod
     def from_env(cls, n: int, env: Any, callback: Any) -> Fleet:
-        """Build a fleet of ``n`` copies of a :class:`~quadsim.NonlinearQuadrotorEnv`'s vehicle."""
+        """Build a fleet of ``n`` copies of a :class:`~quadsim.NonlinearQuadrotorEnv`'s vehicle.
+
+        Raises ``ValueError`` for an env with believed damage (``believed_damage_profile`` or
+        ``detection_delay``), which the fleet does not model.
+        """
+        if env._belief_path is not None:
+            raise ValueError(
+                "believed damage (believed_damage_profile, detection_delay) is not supported by "
+                "the fleet / vector env; got an env with one"
+            )
         return cls(
             n, dt=env.dt, method=env._method_id, params=env.params.as_array().reshape(1, -1),
             allocator=env.allocator, omega_bounds=env.omega_bounds, virtual=env._virtual,
-            callback=callback,
+            callback=callback, strategy=env._strategy_id,
         )  # fmt: skip

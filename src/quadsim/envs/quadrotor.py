@@ -26,15 +26,23 @@ from quadsim._validation import (
     check_positive,
 )
 from quadsim.airframes import resolve_airframe, rotor_defaults
-from quadsim.allocation import XConfigAllocator
 from quadsim.damage.events import DamageEvent
 from quadsim.damage.manager import DamageLogEntry
 from quadsim.damage.profile import DamageProfile
 from quadsim.damage.state import RotorDamageState
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
+from quadsim.fault_profiles import delayed_profile
+from quadsim.frames import check_allocator, effectiveness_weighted_inverse
 from quadsim.integrators import Integrator
 from quadsim.params import QuadrotorParameters
 from quadsim.rotor_path import RotorPath
+from quadsim.saturation import (
+    STRATEGY_CLIP,
+    STRATEGY_IDS,
+    SaturationStrategy,
+    check_strategy,
+    command_to_rotors_strategy,
+)
 from quadsim.state import CONTROL_SIZE, STATE_INDEX, STATE_SIZE
 
 __all__ = ["ActionMode", "NonlinearQuadrotorEnv", "RewardFunction", "TerminationReason"]
@@ -54,7 +62,8 @@ class ActionMode(str, Enum):
         ``[T, tau_x, tau_y, tau_z]`` in N and N*m (body frame); the env unmixes it to rotor
         commands only when it must (damage, saturation).
     ROTOR
-        ``[omega_1^2, ..., omega_4^2]`` in (rad/s)^2, PX4 Quad-X order; the env mixes it.
+        ``[omega_1^2, ..., omega_n^2]`` in (rad/s)^2, in the allocator's rotor order (PX4
+        Quad-X for the default); the env mixes it.
     """
 
     VIRTUAL = "virtual"
@@ -95,7 +104,8 @@ class NonlinearQuadrotorEnv(gym.Env):
                   velocity m/s, ZYX Euler angles rad, body rates rad/s).
     Action        ``"virtual"``: ``Box([thrust_min, -torque_max x3], [thrust_max, torque_max x3])``
                   of ``[T, tau_x, tau_y, tau_z]`` (N, N*m). ``"rotor"``:
-                  ``Box(omega_min^2, omega_max^2, (4,))`` of rotor speeds squared, (rad/s)^2.
+                  ``Box(omega_min^2, omega_max^2, (n_rotors,))`` of rotor speeds squared,
+                  (rad/s)^2 (n_rotors = 4 for the default allocator).
     Reward        ``reward_fn(obs, action, next_obs, info)`` if given, else 0.0.
     Start state   ``initial_state`` (or ``reset(options={"initial_state": ...})``); nothing random.
     Termination   gimbal lock or a non-finite state (``info["termination"]`` says which); the
@@ -108,10 +118,11 @@ class NonlinearQuadrotorEnv(gym.Env):
     The task environments (``QuadrotorHover-v0``, ``QuadrotorFaultRecovery-v0``) have bounded
     observations and normalised actions.
 
-    **Command path.** Actions are validated (4 finite entries; otherwise ``ValueError`` and
-    nothing changes). Rotor commands are clipped to ``[omega_min^2, omega_max^2]`` (the rotor
-    physics), scaled by the rotor effectiveness ``mu_i(t)``, and mixed to ``(T, tau)`` at every
-    integrator stage. In virtual mode with every rotor healthy, no event in the step and an
+    **Command path.** Actions are validated (4 finite entries, or ``n_rotors`` in rotor mode;
+    otherwise ``ValueError`` and nothing changes). Rotor commands are brought into
+    ``[omega_min^2, omega_max^2]`` (the rotor physics; element-wise clip unless ``saturation``
+    says otherwise), scaled by the rotor effectiveness ``mu_i(t)``, and mixed to ``(T, tau)``
+    at every integrator stage. In virtual mode with every rotor healthy, no event in the step and an
     action the rotors can deliver, the mix/unmix round trip is skipped: the step is then bit for
     bit the bare :class:`~quadsim.NonlinearQuadrotor` step. A virtual action outside the
     virtual action space's bounds is not clipped to those bounds; it is delivered as far as the
@@ -130,6 +141,13 @@ class NonlinearQuadrotorEnv(gym.Env):
     (labels, or the class names) on the steps where events fired. On termination,
     ``termination`` holds the :class:`TerminationReason` value.
 
+    **Believed damage** (opt-in: ``believed_damage_profile`` or ``detection_delay``). The
+    allocation of virtual actions uses the effectiveness the allocator *believes*,
+    ``mu_b``, through :func:`~quadsim.frames.effectiveness_weighted_inverse`, while the
+    vehicle flies with the true ``mu``. ``mu_b`` is read at the start of each step and held
+    over it (an allocator at the env rate). Info then also has ``believed_damage_state``
+    (``mu_b`` at the end of the step) and always ``damage_state`` (the true ``mu``).
+
     Parameters
     ----------
     initial_state : array_like
@@ -142,10 +160,21 @@ class NonlinearQuadrotorEnv(gym.Env):
         Fixed-step method.
     action_space : {"virtual", "rotor"}
         Action mode, see :class:`ActionMode`.
-    allocator : XConfigAllocator, optional
-        Mixer for rotor commands; ``None`` builds :func:`~quadsim.default_allocator` from
-        ``params`` (its arm length), or the ``airframe`` preset's allocator where it has
-        ``k_T`` and ``k_M`` (:func:`quadsim.airframes.rotor_defaults`).
+    allocator : XConfigAllocator or MultirotorAllocator, optional
+        Mixer for rotor commands (or any object with the same ``matrix``, ``matrix_inverse``,
+        ``n_rotors`` and ``rotor_positions``, see :func:`~quadsim.frames.check_allocator`);
+        ``None`` builds :func:`~quadsim.default_allocator` from ``params`` (its arm length),
+        or the ``airframe`` preset's allocator where it has ``k_T`` and ``k_M``
+        (:func:`quadsim.airframes.rotor_defaults`).
+    saturation : {"clip", "priority", "px4"}
+        How virtual actions the rotors cannot deliver are allocated
+        (:class:`~quadsim.saturation.SaturationStrategy`); ``"clip"``, the default, is the
+        spec's element-wise clip. Only ``"clip"`` applies to rotor actions.
+    believed_damage_profile : DamageProfile, optional
+        The damage the allocator believes (replayed every episode), instead of none.
+    detection_delay : float, optional
+        Believe the true damage this many seconds late, s (>= 0); excludes
+        ``believed_damage_profile``.
     damage_profile : DamageProfile, optional
         Events replayed every episode.
     damage_event_callback : callable, optional
@@ -176,7 +205,10 @@ class NonlinearQuadrotorEnv(gym.Env):
         dt: float = 0.01,
         integrator: str = "rk4",
         action_space: str = "virtual",
-        allocator: XConfigAllocator | None = None,
+        allocator: Any = None,
+        saturation: str = "clip",
+        believed_damage_profile: DamageProfile | None = None,
+        detection_delay: float | None = None,
         damage_profile: DamageProfile | None = None,
         damage_event_callback: Callable[[Any, Any], None] | None = None,
         omega_min: float = 0.0,
@@ -203,12 +235,14 @@ class NonlinearQuadrotorEnv(gym.Env):
         default_mixer, default_omega_max = rotor_defaults(params, frame)
         if omega_max is None:
             omega_max = default_omega_max
-        if allocator is None:
-            allocator = default_mixer
-        elif not isinstance(allocator, XConfigAllocator):
-            raise TypeError(
-                f"allocator must be an XConfigAllocator or None, got {type(allocator).__name__}"
+        allocator = default_mixer if allocator is None else check_allocator(allocator)
+        strategy = check_strategy(saturation)
+        if strategy is not SaturationStrategy.CLIP and mode is ActionMode.ROTOR:
+            raise ValueError(
+                f"saturation={strategy.value!r} needs action_space='virtual' (rotor actions "
+                "are clipped element-wise); got action_space='rotor'"
             )
+        belief = _check_belief(believed_damage_profile, detection_delay, mode)
         w_min = check_nonnegative(omega_min, "omega_min")
         w_max = check_positive(omega_max, "omega_max")
         if not w_min < w_max:
@@ -246,6 +280,12 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._profile = damage_profile
         self._reward_fn = reward_fn
         self._path = RotorPath(self._n_rotors, damage_event_callback)
+        self._strategy = strategy
+        self._strategy_id = STRATEGY_IDS[strategy]
+        self._belief = belief
+        self._belief_path = None if belief is None else RotorPath(self._n_rotors)
+        self._belief_unmix: tuple[bytes, np.ndarray] | None = None
+        self._action_size = CONTROL_SIZE if mode is ActionMode.VIRTUAL else self._n_rotors
 
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (STATE_SIZE,), np.float64)
         if mode is ActionMode.VIRTUAL:
@@ -272,10 +312,34 @@ class NonlinearQuadrotorEnv(gym.Env):
     def _begin_episode(self, x0: np.ndarray, profile: DamageProfile | None) -> None:
         """Re-arm the damage (``profile`` for this episode, ``None`` for none) and rewind."""
         self._path.reset(profile)
+        if self._belief_path is not None:
+            self._belief_path.reset(self._believed_profile(profile))
         self._states[0] = x0
         self._mu_log[0] = 1.0
         self._k = 0
         self._ended: TerminationReason | None = None
+
+    def _believed_profile(self, profile: DamageProfile | None) -> DamageProfile | None:
+        """Return the profile the allocator believes this episode, given the true one."""
+        kind, value = self._belief
+        if kind == "profile":
+            return value
+        return None if profile is None else delayed_profile(profile, value)
+
+    def _allocation_inverse(self, t_prev: float, t_next: float) -> np.ndarray:
+        """Return the inverse the allocator uses this step (nominal, or for the believed mu)."""
+        belief = self._belief_path
+        if belief is None:
+            return self._unmix
+        belief.begin(t_prev, t_next)
+        if belief.healthy:
+            return self._unmix
+        mu_b = belief.mu_at(t_prev)
+        key = mu_b.tobytes()
+        if self._belief_unmix is None or self._belief_unmix[0] != key:
+            inverse = np.ascontiguousarray(effectiveness_weighted_inverse(self._mix, mu_b))
+            self._belief_unmix = (key, inverse)
+        return self._belief_unmix[1]
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -333,25 +397,34 @@ class NonlinearQuadrotorEnv(gym.Env):
         Raises
         ------
         ValueError
-            If ``action`` does not have 4 finite entries (nothing changes: time, state,
-            damage and logs stay as they were).
+            If ``action`` does not have 4 finite entries (``n_rotors`` in rotor mode; nothing
+            changes: time, state, damage and logs stay as they were).
         """
-        if isinstance(action, np.ndarray) and action.shape == (CONTROL_SIZE,):
+        size = self._action_size
+        if isinstance(action, np.ndarray) and action.shape == (size,):
             command = action.astype(np.float64, copy=False)
         else:
-            command = as_finite_vector(action, "action", CONTROL_SIZE)
-        rotor_status = _kernels.command_to_rotors(
-            command, self._virtual, self._unmix, self._w2_min, self._w2_max, self._w2_cmd,
-            self._w2_sat,
-        )  # fmt: skip
-        if rotor_status == _kernels.STATUS_BAD_INPUT:
+            command = as_finite_vector(action, "action", size)
+        if not np.isfinite(command).all():
             raise ValueError(f"action must be finite, got {command.tolist()!r}")
         k = self._k
         if self._ended is not None or k >= self._n_steps:
             return self._frozen_step()
-        saturated = rotor_status == 1
         t_prev = k * self._dt
         t_next = (k + 1) * self._dt
+        unmix = self._allocation_inverse(t_prev, t_next)
+        if self._strategy_id == STRATEGY_CLIP:
+            rotor_status = _kernels.command_to_rotors(
+                command, self._virtual, unmix, self._w2_min, self._w2_max, self._w2_cmd,
+                self._w2_sat,
+            )  # fmt: skip
+        else:
+            rotor_status = command_to_rotors_strategy(
+                command, unmix, self._w2_min, self._w2_max, self._strategy_id, self._w2_cmd,
+                self._w2_sat,
+            )  # fmt: skip
+        saturated = rotor_status == 1
+        believed_healthy = unmix is self._unmix
         info: dict[str, Any] = {"time": t_next}
         path = self._path
         fired: list[DamageEvent] = []
@@ -361,7 +434,7 @@ class NonlinearQuadrotorEnv(gym.Env):
 
         x_prev = self._states[k]
         out = self._states[k + 1]
-        if self._virtual and not saturated and path.healthy and not cuts:
+        if self._virtual and not saturated and path.healthy and believed_healthy and not cuts:
             status = _kernels.step_into(
                 self._states, self._controls, k, command, self._dt, self._param_array,
                 self._method_id, self._work,
@@ -387,6 +460,10 @@ class NonlinearQuadrotorEnv(gym.Env):
             info["omega2_eff"] = w2_eff
             if fired:
                 info["damage_events_triggered"] = [event.name for event in fired]
+        if self._belief_path is not None:
+            self._belief_path.end(t_next)
+            info["believed_damage_state"] = self._belief_path.mu_at(t_next)
+            info["damage_state"] = path.mu_at(t_next)
 
         terminated = status != _kernels.STATUS_OK
         if terminated:
@@ -433,9 +510,19 @@ class NonlinearQuadrotorEnv(gym.Env):
         return self._params
 
     @property
-    def allocator(self) -> XConfigAllocator:
-        """The rotor mixer."""
+    def allocator(self) -> Any:
+        """The rotor mixer (an :class:`~quadsim.XConfigAllocator` unless one was given)."""
         return self._allocator
+
+    @property
+    def saturation(self) -> str:
+        """The saturation strategy's name (``"clip"``, ``"priority"`` or ``"px4"``)."""
+        return self._strategy.value
+
+    @property
+    def believed_damage_state(self) -> RotorDamageState | None:
+        """Read-only snapshot of the believed damage (``None`` unless a belief is set)."""
+        return None if self._belief_path is None else self._belief_path.manager.state
 
     @property
     def omega_bounds(self) -> tuple[float, float]:
@@ -498,6 +585,31 @@ class NonlinearQuadrotorEnv(gym.Env):
         state = self.__dict__.copy()
         state["_figure"] = None
         return state
+
+
+def _check_belief(
+    profile: DamageProfile | None, delay: float | None, mode: ActionMode
+) -> tuple[str, Any] | None:
+    """Validate the believed-damage options: ``None``, ``("profile", p)`` or ``("delay", s)``."""
+    if profile is None and delay is None:
+        return None
+    if profile is not None and delay is not None:
+        raise ValueError(
+            "believed_damage_profile and detection_delay exclude each other; got both "
+            f"(detection_delay={delay!r})"
+        )
+    if mode is ActionMode.ROTOR:
+        raise ValueError(
+            "believed damage acts on the allocation of virtual actions; got action_space='rotor'"
+        )
+    if profile is not None:
+        if not isinstance(profile, DamageProfile):
+            raise TypeError(
+                "believed_damage_profile must be a DamageProfile or None, got "
+                f"{type(profile).__name__}"
+            )
+        return ("profile", profile)
+    return ("delay", check_nonnegative(delay, "detection_delay"))
 
 
 def _check_not_gimbal_locked(x0: np.ndarray, name: str) -> None:
