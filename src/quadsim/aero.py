@@ -45,6 +45,7 @@ __all__ = [
     "QuadraticDrag",
     "RotationalDamping",
     "RotorDrag",
+    "active_aero",
     "aero_wrench",
     "extended_ode_6dof",
     "ground_effect_ratio",
@@ -352,6 +353,34 @@ class AeroOptions:
         has_wind = self.wind is not None or self.gust is not None or self.turbulence is not None
         a[25] = 1.0 if has_wind else 0.0
         return a
+
+
+def active_aero(aero: Any, name: str = "aero") -> AeroOptions | None:
+    """Validate an ``aero`` argument; return it if some term is on, else ``None``.
+
+    Parameters
+    ----------
+    aero : AeroOptions or None
+        The argument as given.
+    name : str
+        Its name, for the error message.
+
+    Returns
+    -------
+    AeroOptions or None
+        ``None`` for ``None`` or an :class:`AeroOptions` with every term off (the caller then
+        runs the spec's model unchanged).
+
+    Raises
+    ------
+    TypeError
+        If ``aero`` is neither ``None`` nor an :class:`AeroOptions`.
+    """
+    if aero is None:
+        return None
+    if not isinstance(aero, AeroOptions):
+        raise TypeError(f"{name} must be an AeroOptions or None, got {type(aero).__name__}")
+    return aero if aero.any_on else None
 
 
 def extended_ode_6dof(

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from quadsim import _kernels
+from quadsim import _ext_kernels, _kernels
 from quadsim.damage.events import DamageEvent
 from quadsim.damage.manager import RotorDamageManager
 from quadsim.damage.profile import DamageProfile
@@ -44,6 +44,10 @@ class RotorPath:
         self._callback = callback
         self._n_rotors = n_rotors
         self.rows = np.empty((_kernels.DAMAGE_ROWS, n_rotors))
+        self.aero: tuple[np.ndarray, np.ndarray] | None = None
+        """Opt-in terms for the pieces: ``(packed terms, per-step inputs)`` of
+        :mod:`quadsim.aero`, read by reference at each step; ``None`` for the spec's model."""
+        self._mix_scratch = np.empty(n_rotors)
         self.reset(None)
 
     def reset(self, profile: DamageProfile | None) -> None:
@@ -113,17 +117,27 @@ class RotorPath:
         x_a, t_a = x_prev, t_prev
         for t_b in cuts:
             piece = np.empty(STATE_SIZE)
-            status = _kernels.advance_rotor_piece(
-                x_a, omega_sq_sat, t_a, t_b, params, mix, self.rows, method, piece, work, u_work
-            )
+            status = self._piece(x_a, omega_sq_sat, t_a, t_b, params, mix, method, piece, work,
+                                 u_work)  # fmt: skip
             if status != _kernels.STATUS_OK:
                 return status, fired
             fired += self._fire(t_b, t_a)
             x_a, t_a = piece, t_b
-        status = _kernels.advance_rotor_piece(
-            x_a, omega_sq_sat, t_a, t_next, params, mix, self.rows, method, out, work, u_work
-        )
+        status = self._piece(x_a, omega_sq_sat, t_a, t_next, params, mix, method, out, work,
+                             u_work)  # fmt: skip
         return status, fired
+
+    def _piece(self, x_a, omega_sq_sat, t_a, t_b, params, mix, method, out, work, u_work) -> int:
+        """One piece: the spec's kernel, or the extended one when :attr:`aero` is set."""
+        if self.aero is None:
+            return _kernels.advance_rotor_piece(
+                x_a, omega_sq_sat, t_a, t_b, params, mix, self.rows, method, out, work, u_work
+            )
+        terms, ext = self.aero
+        return _ext_kernels.ext_advance_rotor_piece(
+            x_a, omega_sq_sat, t_a, t_b, params, mix, self.rows, method, out, work, u_work,
+            terms, ext, self._mix_scratch,
+        )  # fmt: skip
 
     def end(self, t_next: float) -> list[DamageEvent]:
         """Fire the events at exactly the end of the step (they act from the next step on)."""

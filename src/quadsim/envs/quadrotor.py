@@ -11,6 +11,7 @@ The integration of a piece with rotor effectiveness that changes inside it is
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from enum import Enum
 from typing import Any, ClassVar
@@ -18,13 +19,14 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from quadsim import _kernels
+from quadsim import _ext_kernels, _kernels
 from quadsim._validation import (
     as_finite_vector,
     check_choice,
     check_nonnegative,
     check_positive,
 )
+from quadsim.aero import EXTERNAL_SIZE, AeroOptions, active_aero
 from quadsim.airframes import resolve_airframe, rotor_defaults
 from quadsim.damage.events import DamageEvent
 from quadsim.damage.manager import DamageLogEntry
@@ -188,6 +190,11 @@ class NonlinearQuadrotorEnv(gym.Env):
     airframe : str, optional
         Name of an airframe preset (:func:`quadsim.airframes.available_airframes`), instead of
         ``params``; giving both raises ``TypeError``.
+    aero : AeroOptions, optional
+        Opt-in aerodynamic and wind terms (:mod:`quadsim.aero`, keyword-only), on every path
+        (bare, saturated, damaged). ``None`` or all terms off: the spec's model, bit for bit.
+        Turbulence is reseeded from :attr:`np_random` at every :meth:`reset` (so
+        ``reset(seed=...)`` repeats it); before the first reset it uses its own ``seed``.
     reward_fn : callable, optional
         ``reward_fn(obs, action, next_obs, info) -> float``.
     render_mode : {"rgb_array", "human"}, optional
@@ -215,6 +222,7 @@ class NonlinearQuadrotorEnv(gym.Env):
         omega_max: float | None = None,
         params: QuadrotorParameters | None = None,
         airframe: str | None = None,
+        aero: AeroOptions | None = None,
         reward_fn: RewardFunction | None = None,
         render_mode: str | None = None,
     ) -> None:
@@ -280,6 +288,14 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._profile = damage_profile
         self._reward_fn = reward_fn
         self._path = RotorPath(self._n_rotors, damage_event_callback)
+        self._aero = active_aero(aero)
+        self._ext = np.zeros(EXTERNAL_SIZE)
+        self._turbulence = None
+        if self._aero is not None:
+            self._aero_array = self._aero.as_array()
+            self._path.aero = (self._aero_array, self._ext)
+            if self._aero.turbulence is not None:
+                self._turbulence = self._aero.turbulence.generator(step)
         self._strategy = strategy
         self._strategy_id = STRATEGY_IDS[strategy]
         self._belief = belief
@@ -381,6 +397,10 @@ class NonlinearQuadrotorEnv(gym.Env):
         # The manager validates the profile (rotor ids) before it changes anything.
         self._begin_episode(x0, profile)
         super().reset(seed=seed)
+        if self._turbulence is not None:
+            episode_seed = int(self.np_random.integers(2**63))
+            turbulence = dataclasses.replace(self._aero.turbulence, seed=episode_seed)
+            self._turbulence = turbulence.generator(self._dt)
         return self._states[0].copy(), {"time": 0.0}
 
     def inject_event(self, event: DamageEvent) -> None:
@@ -432,13 +452,21 @@ class NonlinearQuadrotorEnv(gym.Env):
         if path.active:
             fired, cuts = path.begin(t_prev, t_next)
 
+        if self._turbulence is not None:
+            self._ext[6:9] = self._turbulence.next()
         x_prev = self._states[k]
         out = self._states[k + 1]
         if self._virtual and not saturated and path.healthy and believed_healthy and not cuts:
-            status = _kernels.step_into(
-                self._states, self._controls, k, command, self._dt, self._param_array,
-                self._method_id, self._work,
-            )  # fmt: skip
+            if self._aero is None:
+                status = _kernels.step_into(
+                    self._states, self._controls, k, command, self._dt, self._param_array,
+                    self._method_id, self._work,
+                )  # fmt: skip
+            else:
+                status = _ext_kernels.ext_step_into(
+                    self._states, self._controls, k, command, t_prev, self._dt,
+                    self._param_array, self._method_id, self._aero_array, self._ext, self._work,
+                )  # fmt: skip
             u_eff = command.copy()
             w2_eff = self._w2_cmd.copy()
         else:

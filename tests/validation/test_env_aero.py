@@ -1,0 +1,96 @@
+"""NonlinearQuadrotorEnv(aero=...): the extended model on every path, seeded turbulence."""
+
+import numpy as np
+import pytest
+
+from quadsim import DamageProfile, NonlinearQuadrotorEnv, RotorDamageEvent, XConfigAllocator
+from quadsim.aero import AeroOptions, GroundEffect, QuadraticDrag, RotationalDamping, RotorDrag
+from quadsim.model_extended import ExtendedQuadrotor
+from quadsim.params import QuadrotorParameters
+from quadsim.wind import ConstantWind, DrydenTurbulence, Gust1Cosine
+
+HOVER = QuadrotorParameters().hover_thrust
+AERO = AeroOptions(
+    quadratic_drag=QuadraticDrag(0.02, 0.02, 0.04),
+    rotor_drag=RotorDrag(),
+    rotational_damping=RotationalDamping(c_p=1e-3, c_q=1e-3),
+    ground_effect=GroundEffect(rotor_radius=0.12),
+    wind=ConstantWind((3.0, -1.0, 0.2)),
+    gust=Gust1Cosine(start_time=0.3, duration=0.4, amplitude_ned=(0.0, 2.0, 0.0)),
+)
+X0 = np.array([0.0, 0.0, -0.3, 0.5, 0.0, 0.0, 0.05, -0.02, 0.1, 0.1, 0.0, 0.05])
+
+
+def _actions(n, seed=0):
+    rng = np.random.default_rng(seed)
+    return np.column_stack(
+        [HOVER + rng.normal(0, 0.5, n), rng.normal(0, 0.02, (n, 2)), rng.normal(0, 0.005, n)]
+    )
+
+
+def test_virtual_env_with_aero_is_the_extended_model_bit_for_bit():
+    actions = _actions(100)
+    env = NonlinearQuadrotorEnv(X0, 100, aero=AERO)
+    env.reset(seed=0)
+    model = ExtendedQuadrotor(X0, aero=AERO)
+    for a in actions:
+        obs = env.step(a)[0]
+        np.testing.assert_array_equal(obs, model.run_step(a))
+
+
+def test_rotor_env_with_aero_is_the_extended_model_with_the_mixed_command():
+    alloc = XConfigAllocator()
+    rng = np.random.default_rng(1)
+    w2 = alloc.unmix([HOVER, 0.0, 0.0, 0.0]) * (1 + rng.normal(0, 0.02, (100, 4)))
+    env = NonlinearQuadrotorEnv(X0, 100, action_space="rotor", aero=AERO)
+    env.reset(seed=0)
+    model = ExtendedQuadrotor(X0, aero=AERO)
+    for command in w2:
+        obs = env.step(command)[0]
+        np.testing.assert_allclose(obs, model.run_step(alloc.mix(command)), rtol=1e-12, atol=1e-12)
+
+
+def test_aero_acts_on_the_damaged_path_too():
+    profile = DamageProfile([RotorDamageEvent(trigger_time=0.105, rotor_id=0, mu=0.6)])
+    runs = []
+    for aero in (None, AERO):
+        env = NonlinearQuadrotorEnv(X0, 50, damage_profile=profile, aero=aero)
+        env.reset(seed=0)
+        for a in _actions(50):
+            env.step(a)
+        runs.append(env.state_history)
+    assert np.abs(runs[0] - runs[1]).max() > 1e-3
+    # Before the event both paths are bit for bit the extended model.
+    model = ExtendedQuadrotor(X0, aero=AERO)
+    for a in _actions(50)[:10]:
+        model.run_step(a)
+    np.testing.assert_array_equal(runs[1][:11], model.state_history)
+
+
+@pytest.mark.parametrize("aero", [None, AeroOptions()])
+def test_aero_off_is_the_plain_env_bit_for_bit(aero):
+    plain = NonlinearQuadrotorEnv(X0, 50, action_space="rotor")
+    other = NonlinearQuadrotorEnv(X0, 50, action_space="rotor", aero=aero)
+    w2 = np.full(4, 4.9e5)
+    for _ in range(50):
+        np.testing.assert_array_equal(plain.step(w2)[0], other.step(w2)[0])
+
+
+def test_turbulence_is_seeded_by_reset():
+    aero = AeroOptions(rotor_drag=RotorDrag(), turbulence=DrydenTurbulence(sigma_ned=(2, 2, 1)))
+
+    def run(seed):
+        env = NonlinearQuadrotorEnv(np.zeros(12), 100, aero=aero)
+        env.reset(seed=seed)
+        for _ in range(100):
+            env.step([HOVER, 0.0, 0.0, 0.0])
+        return env.state_history
+
+    np.testing.assert_array_equal(run(3), run(3))
+    assert not np.array_equal(run(3), run(4))
+    assert np.abs(run(3)[-1, 3:6]).max() > 1e-3  # the turbulence moves the vehicle
+
+
+def test_bad_aero_is_refused():
+    with pytest.raises(TypeError, match="aero must be an AeroOptions or None"):
+        NonlinearQuadrotorEnv(np.zeros(12), 5, aero=RotorDrag())
