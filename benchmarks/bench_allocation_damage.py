@@ -8,7 +8,7 @@ time) against ``np.copy`` of the same batch, the memory-bandwidth reference.
 from __future__ import annotations
 
 import numpy as np
-from timing import HEADER, Timing, machine, measure, measure_block, row
+from timing import Timing, measure, measure_block, print_table, row
 
 from quadsim import LANZON_M1_LOSS, RotorDamageManager, XConfigAllocator
 
@@ -55,10 +55,7 @@ def rows() -> list[str]:
 
 
 def main() -> None:
-    print(f"machine: {machine()}")
-    print(HEADER)
-    for line in rows():
-        print(line)
+    print_table(rows)
 
 
 if __name__ == "__main__":

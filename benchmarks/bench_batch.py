@@ -17,9 +17,11 @@ import textwrap
 
 import numpy as np
 from numba import njit, prange
-from timing import HEADER, Timing, machine, measure_block, row
+from timing import Timing, measure_block, print_table, row
 
 from quadsim import BatchQuadrotor, QuadrotorParameters, quadrotor_ode_6dof, rk4_step
+from quadsim.aero import AeroOptions, RotorDrag
+from quadsim.wind import ConstantWind
 
 SIZES = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000]
 WORK = 4_000_000  # vehicle-steps per timed call (fewer for N = 1, 10: at most MAX_STEPS steps)
@@ -147,6 +149,27 @@ def step_rows(sizes=(10_000, 1_000_000), runs=5) -> list[str]:
     return out
 
 
+def aero_rows(sizes=(10_000, 1_000_000), work=WORK, runs=5) -> list[str]:
+    """Rollout with rotor drag and a constant wind on, against the plain rollout (same N)."""
+    aero = AeroOptions(rotor_drag=RotorDrag(), wind=ConstantWind((3.0, -1.0, 0.0)))
+    out = []
+    for n in sizes:
+        n_steps = max(1, min(MAX_STEPS, work // n))
+        u = np.tile([QuadrotorParameters().hover_thrust, 0.001, -0.001, 0.0005], (n, 1))
+        timings = {}
+        for name, options in (("plain", None), ("aero", aero)):
+            batch = BatchQuadrotor(n, _states(n), dt=DT, aero=options)
+
+            def roll(batch=batch, u=u, n_steps=n_steps):
+                batch.rollout(u, n_steps, return_history=False)
+
+            timings[name] = measure_block(roll, runs=runs)
+        share = timings["plain"].median / timings["aero"].median
+        out.append(_rate_row("BatchQuadrotor.rollout, rk4, rotor drag + wind", n, timings["aero"],
+                             n * n_steps, f"{share:.2f}x plain"))  # fmt: skip
+    return out
+
+
 def memory_row() -> str:
     n = 1_000_000
     shared = BatchQuadrotor(n, np.zeros(12)).nbytes_per_vehicle
@@ -189,14 +212,11 @@ def compile_rows() -> list[str]:
 def rows() -> list[str]:
     """Benchmark rows for the table of ``make bench``."""
     lines, _ = throughput_rows()
-    return [*lines, *step_rows(), memory_row(), *compile_rows()]
+    return [*lines, *step_rows(), *aero_rows(), memory_row(), *compile_rows()]
 
 
 def main() -> None:
-    print(f"machine: {machine()}")
-    print(HEADER)
-    for line in rows():
-        print(line, flush=True)
+    print_table(rows)
 
 
 if __name__ == "__main__":

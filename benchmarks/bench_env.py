@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from naive_reference import NaiveEnvStep
-from timing import HEADER, Timing, machine, measure, row
+from timing import Timing, measure, print_table, row
 
 from quadsim import WEAR_DEGRADATION_M3, NonlinearQuadrotorEnv
 
@@ -46,10 +46,7 @@ def rows() -> list[str]:
 
 
 def main() -> None:
-    print(f"machine: {machine()}")
-    print(HEADER)
-    for line in rows():
-        print(line)
+    print_table(rows)
 
 
 if __name__ == "__main__":

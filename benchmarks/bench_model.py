@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from naive_reference import NaiveQuadrotor
-from timing import HEADER, Timing, machine, measure, row
+from timing import Timing, measure, print_table, row
 
 from quadsim import NonlinearQuadrotor, set_initial_state
 
@@ -54,10 +54,7 @@ def rows() -> list[str]:
 
 
 def main() -> None:
-    print(f"machine: {machine()}")
-    print(HEADER)
-    for line in rows():
-        print(line)
+    print_table(rows)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from __future__ import annotations
 import importlib.util
 
 import numpy as np
-from timing import HEADER, Timing, machine, measure, row
+from timing import Timing, measure, print_table, row
 
 from quadsim import NonlinearQuadrotor, NonlinearQuadrotorEnv
 
@@ -93,10 +93,7 @@ def rows() -> list[str]:
 
 
 def main() -> None:
-    print(f"machine: {machine()}")
-    print(HEADER)
-    for line in rows():
-        print(line)
+    print_table(rows)
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
-from timing import HEADER, Timing, machine, measure_block, row
+from timing import Timing, measure_block, print_table, row
 
 import quadsim  # registers the ids; also gives the damage preset
 
@@ -55,10 +55,7 @@ def rows() -> list[str]:
 
 
 def main() -> None:
-    print(f"machine: {machine()}")
-    print(HEADER)
-    for line in rows():
-        print(line, flush=True)
+    print_table(rows)
 
 
 if __name__ == "__main__":

@@ -61,3 +61,11 @@ def row(what: str, n: int | str, t: Timing, unit: str, scale: float, ratio: str 
 
 
 HEADER = "| what | N | median | min-max | ratio to reference |\n|---|---|---|---|---|"
+
+
+def print_table(rows: Callable[[], list[str]]) -> None:
+    """Print the machine line, the table header and the rows made by ``rows()``."""
+    print(f"machine: {machine()}")
+    print(HEADER)
+    for line in rows():
+        print(line, flush=True)
