@@ -253,7 +253,8 @@ class MultirotorAllocator:
         force = self._k_T * axes
         torque = np.cross(positions, force) - (spin * self._k_M)[:, None] * axes
         matrix = np.vstack([-force[:, 2], torque.T])
-        rank = np.linalg.matrix_rank(matrix / np.abs(matrix).max(axis=1, keepdims=True))
+        row_scale = np.abs(matrix).max(axis=1, keepdims=True)
+        rank = np.linalg.matrix_rank(matrix / np.where(row_scale > 0.0, row_scale, 1.0))
         if rank < 4:
             raise ValueError(
                 f"rotor geometry gives an allocation matrix of rank {rank}, expected 4 "

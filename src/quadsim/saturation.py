@@ -56,6 +56,7 @@ from quadsim._validation import (
 )
 
 __all__ = [
+    "STATUS_BAD_INPUT_VALUE",
     "STRATEGY_CLIP",
     "STRATEGY_IDS",
     "STRATEGY_PRIORITY",
@@ -73,7 +74,9 @@ STRATEGY_CLIP = 0
 STRATEGY_PRIORITY = 1
 STRATEGY_PX4 = 2
 
-_STATUS_BAD_INPUT = 3  # quadsim._kernels.STATUS_BAD_INPUT (kept equal by a test)
+STATUS_BAD_INPUT_VALUE = 3
+"""The kernels' bad-input status, :data:`quadsim._kernels.STATUS_BAD_INPUT` (a test keeps
+them equal; this module does not import the physics kernels)."""
 _BISECTION_STEPS = 60
 _FIT_TOLERANCE = 1e-9
 """Slack of the priority strategy's fit tests, as a fraction of ``omega_max^2``."""
@@ -123,10 +126,10 @@ def _thrust_interval(alpha, unmix, torque_rp, lo, hi):
     """Return the thrust coefficients ``t`` with ``lo <= alpha a_i + t b_i <= hi`` for all i.
 
     ``a = torque_rp`` (roll/pitch part of the allocation), ``b = unmix[:, 0]``. Returns
-    ``(t_lo, t_hi)``; ``t_lo > t_hi`` when no thrust fits. The bounds are widened by
-    :data:`_FIT_TOLERANCE` of ``hi``, and a thrust coefficient below
-    :data:`_WEAK_THRUST` of the largest counts as zero, so that rounding (a rotor a damaged
-    inverse leaves at 1e-11 instead of 0) cannot drive the thrust to a bound.
+    ``(t_lo, t_hi)``; ``t_lo > t_hi`` when no thrust fits. A thrust coefficient below
+    :data:`_WEAK_THRUST` of the largest counts as zero, and such a rotor (which thrust cannot
+    move) may leave its bounds by :data:`_FIT_TOLERANCE` of ``hi``, so that rounding (a rotor a
+    damaged inverse leaves at -1e-11 instead of 0) cannot drive the thrust to a bound.
     """
     tol = _FIT_TOLERANCE * hi
     largest = 0.0
@@ -141,11 +144,11 @@ def _thrust_interval(alpha, unmix, torque_rp, lo, hi):
         base = alpha * torque_rp[i]
         b = unmix[i, 0]
         if b > weak:
-            t_lo = max(t_lo, (lo - tol - base) / b)
-            t_hi = min(t_hi, (hi + tol - base) / b)
+            t_lo = max(t_lo, (lo - base) / b)
+            t_hi = min(t_hi, (hi - base) / b)
         elif b < -weak:
-            t_lo = max(t_lo, (hi + tol - base) / b)
-            t_hi = min(t_hi, (lo - tol - base) / b)
+            t_lo = max(t_lo, (hi - base) / b)
+            t_hi = min(t_hi, (lo - base) / b)
         elif base < lo - tol or base > hi + tol:
             return np.inf, -np.inf
     return t_lo, t_hi
@@ -184,10 +187,14 @@ def _priority_into(command, unmix, lo, hi, out):
         yaw = unmix[i, 3] * command[3]
         if not _row_used(unmix, i):
             continue
+        # Only a rotor that thrust cannot move may sit outside its bounds here (by at most
+        # the tolerance); measure its room from the widened bound.
+        top = hi if base <= hi else hi + tol
+        bottom = lo if base >= lo else lo - tol
         if yaw > 0.0:
-            beta = min(beta, (hi + tol - max(base, lo)) / yaw)
+            beta = min(beta, (top - base) / yaw)
         elif yaw < 0.0:
-            beta = min(beta, (lo - tol - min(base, hi)) / yaw)
+            beta = min(beta, (bottom - base) / yaw)
     beta = max(beta, 0.0)
     for i in range(n):
         out[i] = min(max(out[i] + beta * unmix[i, 3] * command[3], lo), hi)
@@ -289,10 +296,10 @@ def allocate_into(command, unmix, lo, hi, strategy, omega_sq, omega_sq_sat):
 
 @njit(cache=True, nogil=True)
 def command_to_rotors_strategy(command, unmix, lo, hi, strategy, omega_sq, omega_sq_sat):
-    """:func:`allocate_into` for one env action; ``STATUS_BAD_INPUT`` (3) if it is not finite."""
+    """:func:`allocate_into` for one env action; :data:`STATUS_BAD_INPUT_VALUE` if not finite."""
     for j in range(command.shape[0]):
         if not np.isfinite(command[j]):
-            return _STATUS_BAD_INPUT
+            return STATUS_BAD_INPUT_VALUE
     return allocate_into(command, unmix, lo, hi, strategy, omega_sq, omega_sq_sat)
 
 
