@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from quadsim import _batch_kernels, _kernels
+from quadsim import _batch_kernels, _ext_kernels, _kernels
 from quadsim._validation import (
     as_real_array,
     check_choice,
@@ -23,6 +23,7 @@ from quadsim._validation import (
     check_nonnegative_int,
     check_positive,
 )
+from quadsim.aero import EXTERNAL_SIZE, AeroOptions, active_aero
 from quadsim.airframes import resolve_airframe, rotor_defaults
 from quadsim.damage.profile import DamageProfile
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
@@ -161,6 +162,13 @@ class BatchQuadrotor:
     omega_min, omega_max : float
         Rotor speed bounds of the rotor path, rad/s (keyword-only). ``omega_max=None``: the
         ``airframe`` preset's, else 1000.
+    aero : AeroOptions, optional
+        Opt-in aerodynamic and wind terms for every vehicle (keyword-only): drag, damping,
+        ground effect, constant wind and gust; each vehicle then equals an
+        :class:`~quadsim.model_extended.ExtendedQuadrotor` with the same terms bit for bit
+        (one compiled call per rollout, vehicles in parallel). Not with turbulence or the rotor
+        path (``command="rotor"``, damage, saturation): those raise ``ValueError``. ``None`` or
+        every term off: the spec's kernel, unchanged.
     damage_event_callback : callable, optional
         ``f(event, state)`` once per fired event (keyword-only).
 
@@ -210,6 +218,7 @@ class BatchQuadrotor:
         omega_min: float = 0.0,
         omega_max: float | None = None,
         airframe: str | None = None,
+        aero: AeroOptions | None = None,
         damage_event_callback: Callable[[Any, Any], None] | None = None,
     ) -> None:
         n = check_nonnegative_int(n_vehicles, "n_vehicles")
@@ -234,6 +243,20 @@ class BatchQuadrotor:
         self._command = check_choice(command, "command", ("virtual", "rotor"))
         self._profiles = _profile_list(damage_profile, n)
         self._fleet: Fleet | None = None
+        self._aero = active_aero(aero)
+        if self._aero is not None:
+            if self._aero.turbulence is not None:
+                raise ValueError(
+                    "aero: BatchQuadrotor does not support turbulence (only deterministic terms: "
+                    "drag, damping, ground effect, constant wind, gust); got turbulence set"
+                )
+            if command == "rotor" or damage_profile is not None or saturation is not None:
+                raise ValueError(
+                    "aero needs the bare path of BatchQuadrotor (command='virtual', no "
+                    "damage_profile, no saturation); the rotor path has no aerodynamic terms"
+                )
+            self._aero_array = self._aero.as_array()
+            self._ext = np.zeros(EXTERNAL_SIZE)
         strategy = None if saturation is None else check_strategy(saturation)
         if strategy is not None and strategy.value != "clip" and command == "rotor":
             raise ValueError(
@@ -343,6 +366,13 @@ class BatchQuadrotor:
     def _advance(self, u3: np.ndarray, n_steps: int, history: np.ndarray) -> None:
         if self._fleet is not None:
             self._advance_rotors(u3, n_steps, history)
+            return
+        if self._aero is not None:
+            _ext_kernels.advance_batch_ext(
+                self._x, u3, self._param_table, self._t0, self._dt, self._method_id, n_steps,
+                self._status, self._steps_done, history, self._aero_array, self._ext,
+            )  # fmt: skip
+            self._k += n_steps
             return
         kernel = (
             _batch_kernels.advance_batch

@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from quadsim import DamageProfile, NonlinearQuadrotorEnv, RotorDamageEvent, XConfigAllocator
+from quadsim import (
+    BatchQuadrotor,
+    DamageProfile,
+    NonlinearQuadrotorEnv,
+    RotorDamageEvent,
+    XConfigAllocator,
+)
 from quadsim.aero import AeroOptions, GroundEffect, QuadraticDrag, RotationalDamping, RotorDrag
 from quadsim.model_extended import ExtendedQuadrotor
 from quadsim.params import QuadrotorParameters
@@ -94,3 +100,35 @@ def test_turbulence_is_seeded_by_reset():
 def test_bad_aero_is_refused():
     with pytest.raises(TypeError, match="aero must be an AeroOptions or None"):
         NonlinearQuadrotorEnv(np.zeros(12), 5, aero=RotorDrag())
+
+
+def test_batch_with_aero_is_the_extended_model_per_vehicle_bit_for_bit():
+    n, steps = 5, 80
+    rng = np.random.default_rng(9)
+    x0 = np.tile(X0, (n, 1)) + rng.normal(0, 0.05, (n, 12))
+    u = np.stack([_actions(n, seed=s) for s in range(steps)])
+    params = [QuadrotorParameters(m=1.5 + 0.1 * i) for i in range(n)]
+    batch = BatchQuadrotor(n, x0, params=params, aero=AERO, t0=0.25)
+    history = batch.rollout(u, steps)
+    for v in range(n):
+        model = ExtendedQuadrotor(x0[v], params=params[v], t0=0.25, aero=AERO)
+        for k in range(steps):
+            model.run_step(u[k, v])
+        np.testing.assert_array_equal(history[:, v], model.state_history)
+    # One step at a time is the same as the rollout; a parallel-sized batch too.
+    again = BatchQuadrotor(n, x0, params=params, aero=AERO, t0=0.25)
+    for k in range(steps):
+        again.step(u[k])
+    np.testing.assert_array_equal(again.states, history[-1])
+
+
+def test_batch_aero_off_is_the_plain_batch_and_bad_combinations_are_refused():
+    u = np.array([HOVER + 0.3, 0.01, 0.0, 0.0])
+    plain = BatchQuadrotor(3, X0).rollout(u, 20)
+    np.testing.assert_array_equal(BatchQuadrotor(3, X0, aero=AeroOptions()).rollout(u, 20), plain)
+    with pytest.raises(ValueError, match="does not support turbulence"):
+        BatchQuadrotor(2, X0, aero=AeroOptions(turbulence=DrydenTurbulence()))
+    with pytest.raises(ValueError, match="aero needs the bare path"):
+        BatchQuadrotor(2, X0, aero=AERO, command="rotor")
+    with pytest.raises(TypeError, match="aero must be an AeroOptions"):
+        BatchQuadrotor(2, X0, aero=RotorDrag())
