@@ -47,12 +47,16 @@ from quadsim.envs import (
     TerminationReason,
 )
 from quadsim.errors import GimbalLockError, NonFiniteStateError, SimulationError
+from quadsim.fault_profiles import delayed_profile, rotor_loss_profile
+from quadsim.frames import MultirotorAllocator, available_frames, multirotor_frame
 from quadsim.integrators import Integrator, euler_step, rk4_step
 from quadsim.model import ModelBase, NonlinearQuadrotor
 from quadsim.model_extended import ExtendedQuadrotor
 from quadsim.model_quaternion import QuaternionQuadrotor
 from quadsim.params import QuadrotorParameters, default_parameters
+from quadsim.relaxed_hover import RelaxedHover, quad_relaxed_hover_ratios, solve_relaxed_hover
 from quadsim.rotors import MotorLag
+from quadsim.saturation import SaturationStrategy
 from quadsim.state import (
     CONTROL_INDEX,
     CONTROL_NAMES,
@@ -89,6 +93,7 @@ __all__ = [
     "ModelBase",
     "MotorEfficiencyDecay",
     "MotorLag",
+    "MultirotorAllocator",
     "NonFiniteStateError",
     "NonlinearQuadrotor",
     "NonlinearQuadrotorEnv",
@@ -97,30 +102,38 @@ __all__ = [
     "QuadrotorHoverEnv",
     "QuadrotorParameters",
     "QuaternionQuadrotor",
+    "RelaxedHover",
     "RotationalDamping",
     "RotorDamageEvent",
     "RotorDamageManager",
     "RotorDamageState",
     "RotorDrag",
     "RotorLossEvent",
+    "SaturationStrategy",
     "SimulationError",
     "TerminationReason",
     "VehicleStatus",
     "XConfigAllocator",
     "__version__",
     "available_airframes",
+    "available_frames",
     "default_allocator",
     "default_parameters",
+    "delayed_profile",
     "euler_state_to_quaternion_state",
     "euler_step",
     "euler_to_quaternion",
     "extended_ode_6dof",
     "load_airframe",
+    "multirotor_frame",
+    "quad_relaxed_hover_ratios",
     "quadrotor_ode_6dof",
     "quaternion_ode_6dof",
     "quaternion_state_to_euler_state",
     "quaternion_to_euler",
     "rk4_step",
     "rotation_body_to_earth",
+    "rotor_loss_profile",
     "set_initial_state",
+    "solve_relaxed_hover",
 ]

@@ -187,6 +187,8 @@ class FTCGains:
         Largest tilt of the desired up direction, rad.
     rho : float
         Opposite-rotor thrust ratio of the relaxed hover.
+    thrust_floor : float
+        Fraction of the demanded thrust kept when a rotor saturates, in ``[0, 1]``.
     """
 
     nominal: CascadeGains
@@ -200,6 +202,7 @@ class FTCGains:
     rate_gain: float = 40.0
     tilt_max: float = np.deg2rad(30.0)
     rho: float = 0.5
+    thrust_floor: float = 0.6
     _axes: np.ndarray = field(init=False, repr=False, compare=False)
     _inverse: np.ndarray = field(init=False, repr=False, compare=False)
 
@@ -299,7 +302,8 @@ def _reduced_attitude(
     # Attitude before altitude: lower the thrust until no healthy rotor passes its limit.
     with np.errstate(divide="ignore", invalid="ignore"):
         room = np.where(per_thrust > 0.0, (gains.omega_max**2 - torque_part) / per_thrust, np.inf)
-    thrust = np.clip(np.minimum(thrust, np.min(room, axis=-1)), 0.0, None)
+    limited = np.minimum(thrust, np.min(room, axis=-1))
+    thrust = np.clip(np.maximum(limited, gains.thrust_floor * thrust), 0.0, None)
     omega_sq = per_thrust * thrust[..., None] + torque_part
     return np.clip(omega_sq, 0.0, gains.omega_max**2)
 
