@@ -14,6 +14,8 @@ nav:
   - Theory: theory.md
   - Conventions: conventions.md
   - Allocation: allocation.md
+  - Frames and saturation: frames.md
+  - Relaxed hover: relaxed-hover.md
   - Damage: damage.md
   - Environments: environments.md
   - Batch: batch.md
