@@ -1,4 +1,4 @@
-"""Compare the saturation strategies on one saturating command: docs/figures/saturation_comparison.png.
+"""Compare the saturation strategies on one command: docs/figures/saturation_comparison.png.
 
 Run: .venv/bin/python docs/figures/make_saturation_comparison.py
 """
