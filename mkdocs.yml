@@ -21,6 +21,8 @@ nav:
   - Batch: batch.md
   - Airframes: airframes.md
   - Quaternion model: quaternion.md
+  - Control: control.md
+  - FTC benchmark: ftc-benchmark.md
   - Aerodynamics and wind: aerodynamics.md
   - Rotor dynamics: rotors.md
   - Sensors: sensors.md

@@ -4,6 +4,7 @@ The public API is flat: ``quadsim.NonlinearQuadrotor``, ``quadsim.QuadrotorParam
 See the documentation in ``docs/`` for frames, units and conventions.
 """
 
+from quadsim import control, scenarios
 from quadsim.aero import (
     AeroOptions,
     GroundEffect,
@@ -117,6 +118,7 @@ __all__ = [
     "__version__",
     "available_airframes",
     "available_frames",
+    "control",
     "default_allocator",
     "default_parameters",
     "delayed_profile",
@@ -134,6 +136,7 @@ __all__ = [
     "rk4_step",
     "rotation_body_to_earth",
     "rotor_loss_profile",
+    "scenarios",
     "set_initial_state",
     "solve_relaxed_hover",
 ]

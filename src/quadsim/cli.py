@@ -1,4 +1,6 @@
-"""The ``quadsim`` command: ``demo``, ``simulate``, ``plot`` and ``animate`` (see docs/cli.md).
+"""The ``quadsim`` command: ``demo``, ``simulate``, ``plot``, ``animate``, ``benchmark-ftc``.
+
+See docs/cli.md, and docs/ftc-benchmark.md for ``benchmark-ftc``.
 
 ``quadsim simulate`` flies one scenario, given by options or by a TOML or YAML scenario file
 (read with :mod:`tomllib` and ``yaml.safe_load``: data only, nothing executed), and writes a
@@ -720,9 +722,55 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return ExitCode.OK
 
 
+def _closed_loop_demo(args: argparse.Namespace, viz: Any, out: Path) -> int:
+    """Hover, complete loss of M1 at 2 s, recovery by the fault-tolerant controller."""
+    from quadsim.control import hover_reference
+    from quadsim.damage import RotorLossEvent
+    from quadsim.scenarios import make_controller, mueller_vehicle, simulate
+
+    vehicle = mueller_vehicle()
+    x0 = np.zeros((1, 12))
+    x0[0, 2] = -_DEMO_ALTITUDE
+    result = simulate(
+        vehicle, make_controller("ftc", vehicle),
+        lambda t: hover_reference(t, (0.0, 0.0, -_DEMO_ALTITUDE)), x0, args.duration, 0.002,
+        profiles=[DamageProfile([RotorLossEvent(2.0, 0, label="m1_full_loss")])],
+        detection_delay=0.05,
+    )  # fmt: skip
+    states = result.states[:, 0]
+    altitude = -states[:, 2]
+    tilt = np.rad2deg(np.arccos(np.clip(np.cos(states[:, 6]) * np.cos(states[:, 7]), -1, 1)))
+    drop = max(0.0, _DEMO_ALTITUDE - altitude.min())
+    summary = (
+        f"Closed loop (fault-tolerant controller), Mueller & D'Andrea's vehicle from "
+        f"{_DEMO_ALTITUDE:g} m: M1 lost at 2 s, declared 50 ms later; altitude loss "
+        f"{drop:.2f} m, final altitude {altitude[-1]:.2f} m, final yaw rate "
+        f"{states[-1, 11]:.1f} rad/s, max tilt {tilt.max():.1f} deg"
+    )
+    (out / "closed_loop.txt").write_text(summary + "\n", encoding="utf-8")
+    _say(args, summary)
+    if viz is not None:
+        figure = viz._mpl.new_figure(7.0, 6.0, dpi=args.dpi)
+        panels = figure.subplots(3, 1, sharex=True)
+        for axes, values, label in zip(
+            panels, (altitude, tilt, states[:, 11]),
+            ("altitude (m)", "tilt (deg)", "yaw rate r (rad/s)"), strict=True,
+        ):  # fmt: skip
+            axes.plot(result.time, values)
+            axes.axvline(2.0, linestyle="--", color="k", label="M1 lost")
+            axes.axvline(2.05, linestyle=":", color="r", label="declared")
+            axes.set_ylabel(label)
+        panels[0].legend()
+        panels[-1].set_xlabel("time (s)")
+        _save_figure(figure, out / f"closed_loop.{args.format}", args.dpi)
+    return ExitCode.OK
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     viz = None if args.no_figures else _figure_module()
     out = _output_dir(Path(args.out))
+    if args.closed_loop:
+        return _closed_loop_demo(args, viz, out)
     rows = []
     for name in DEMO_SCENARIOS:
         data = {
@@ -751,6 +799,82 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     _say(args, table)
     figures = "" if viz is None else f" and {args.format.upper()} figures"
     _say(args, f"logs{figures} in {out}/, table in {out / 'summary.txt'}")
+    return ExitCode.OK
+
+
+_TABLE_START = "<!-- benchmark-ftc table: start -->"
+_TABLE_END = "<!-- benchmark-ftc table: end -->"
+
+
+def _markdown_table(rows: list[dict[str, str]]) -> str:
+    headers = list(rows[0])
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(r[h] for h in headers) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _record_table(path: Path, command: str, table: str) -> None:
+    try:
+        text = path.read_text(encoding="utf-8") if path.exists() else ""
+    except OSError as exc:
+        raise _CommandFailedError(f"cannot read {str(path)!r} ({exc.strerror})") from exc
+    block = f"{_TABLE_START}\nMade by `{command}`:\n\n{table}\n{_TABLE_END}"
+    if _TABLE_START in text and _TABLE_END in text:
+        head, rest = text.split(_TABLE_START, 1)
+        text = head + block + rest.split(_TABLE_END, 1)[1]
+    else:
+        text = f"{text.rstrip()}\n\n{block}\n" if text else f"{block}\n"
+    try:
+        path.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise _CommandFailedError(f"cannot write {str(path)!r} ({exc.strerror})") from exc
+
+
+def _cmd_benchmark_ftc(args: argparse.Namespace) -> int:
+    from quadsim.scenarios import CONTROLLERS, QUICK_SCENARIOS, SCENARIOS, run_benchmark
+
+    names = tuple(n.strip() for n in args.controllers.split(",")) if args.controllers else None
+    known = (*CONTROLLERS, "nmpc")
+    for name in names or ():
+        if name not in known:
+            raise ScenarioError(
+                f"unknown controller {name!r}, expected one of {known}", "--controllers"
+            )
+    viz = None if args.no_figures else _figure_module()
+    out = _output_dir(Path(args.out))
+    errors: dict[str, list[tuple[str, Any]]] = {}
+
+    def keep(scenario: Any, controller: str, result: Any) -> None:
+        err = np.linalg.norm(result.states[:, 0, 0:3] - result.reference.pos[:, 0], axis=-1)
+        errors.setdefault(scenario.name, []).append((controller, result.time, err))
+
+    rows = run_benchmark(
+        names or CONTROLLERS,
+        QUICK_SCENARIOS if args.quick else SCENARIOS,
+        duration_scale=0.25 if args.quick else 1.0,
+        on_result=keep,
+    )
+    table = _markdown_table(rows)
+    _say(args, table)
+    if viz is not None:
+        for scenario, curves in errors.items():
+            figure = viz._mpl.new_figure(7.0, 3.5, dpi=args.dpi)
+            axes = figure.add_subplot()
+            for controller, time, err in curves:
+                axes.semilogy(time, np.maximum(err, 1e-6), label=controller)
+            axes.set_xlabel("time (s)")
+            axes.set_ylabel("position error (m)")
+            axes.set_title(f"{scenario} (vehicle 0)")
+            axes.legend()
+            _save_figure(figure, out / f"{scenario}.png", args.dpi)
+    (out / "table.md").write_text(table + "\n", encoding="utf-8")
+    if args.record:
+        command = "quadsim benchmark-ftc" + (" --quick" if args.quick else "")
+        if args.controllers:
+            command += f" --controllers {args.controllers}"
+        _record_table(Path(args.record), command, table)
+        _say(args, f"table recorded in {args.record}")
+    _say(args, f"table and figures in {out}/")
     return ExitCode.OK
 
 
@@ -860,7 +984,7 @@ def _positive(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """Return the ``quadsim`` argument parser (subcommands demo, simulate, plot, animate)."""
+    """Return the ``quadsim`` argument parser (demo, simulate, plot, animate, benchmark-ftc)."""
     from quadsim import __version__
 
     common = argparse.ArgumentParser(add_help=False)
@@ -898,6 +1022,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("--dpi", type=_positive, default=100.0, help="figure resolution")
     demo.add_argument("--no-figures", action="store_true", help="write logs and table only")
+    demo.add_argument(
+        "--closed-loop",
+        action="store_true",
+        help="instead: hover, loss of M1, recovery by the fault-tolerant controller, a figure",
+    )
     demo.set_defaults(run=_cmd_demo)
 
     sim = commands.add_parser(
@@ -988,6 +1117,24 @@ def build_parser() -> argparse.ArgumentParser:
     anim.add_argument("--speed", type=_positive, default=1.0, help="playback speed (1 = real time)")
     anim.add_argument("--dpi", type=_positive, default=80.0, help="frame resolution")
     anim.set_defaults(run=_cmd_animate)
+
+    bench = commands.add_parser(
+        "benchmark-ftc",
+        parents=[common],
+        help="fly controllers x fault scenarios and print the table",
+        description="Fly the fault-tolerant-control suite (quadsim.scenarios) with each "
+        "controller, print a markdown table, write a position-error figure per scenario and, "
+        "with --record, put the table into a markdown file. See docs/ftc-benchmark.md.",
+    )
+    bench.add_argument("--quick", action="store_true", help="4 scenarios at 1/4 duration")
+    bench.add_argument(
+        "--controllers", help="comma-separated, e.g. cascade,indi,ftc,nmpc (default all but nmpc)"
+    )
+    bench.add_argument("--out", default="out/ftc-benchmark", help="folder for table and figures")
+    bench.add_argument("--record", metavar="FILE", help="markdown file to record the table in")
+    bench.add_argument("--dpi", type=_positive, default=100.0, help="figure resolution")
+    bench.add_argument("--no-figures", action="store_true", help="table only")
+    bench.set_defaults(run=_cmd_benchmark_ftc)
     return parser
 
 

@@ -218,7 +218,10 @@ def simulate(
             detection_time[newly] = t
             detected |= newly
         if controller.horizon is None:
-            command, ctrl_state = controller.control(x, ref, ctrl_state, controller.gains, params)
+            with np.errstate(over="ignore", invalid="ignore"):
+                command, ctrl_state = controller.control(
+                    x, ref, ctrl_state, controller.gains, params
+                )
         else:
             count, step = controller.horizon
             horizon_ref = trajectory(t + step * np.arange(count + 1))
@@ -241,7 +244,8 @@ def simulate(
             w = motor_speeds(w0, wc, ts - t0, vehicle.motor_tau)
             return extended_ode_6dof(xs, (mu * w * w) @ mix.T, ts, params, aero)
 
-        x_new = rk4_step(rhs, x, None, t, dt, params)
+        with np.errstate(over="ignore", invalid="ignore"):
+            x_new = rk4_step(rhs, x, None, t, dt, params)
         omega = motor_speeds(omega, omega_cmd, dt, vehicle.motor_tau)
         bad = ~np.isfinite(x_new).all(axis=1) | (np.abs(np.cos(x_new[:, 7])) < 1e-3)
         failed |= bad

@@ -1,0 +1,317 @@
+"""The fault-tolerant-control scenario suite: each scenario with its pass criterion and source.
+
+The faults are set up *in the setting of* the cited papers; they are not reproductions of their
+experiments (vehicles, fault times and metrics differ). :data:`SCENARIOS` lists them;
+:func:`run_benchmark` flies controllers x scenarios and returns one row per pair.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
+from typing import Any
+
+import numpy as np
+
+from quadsim.control.cascade import CascadeGains, cascade_control, cascade_init
+from quadsim.control.ftc import FTCGains, declare_rotor_loss, ftc_control, ftc_init
+from quadsim.control.geometric import GeometricGains, geometric_control, geometric_init
+from quadsim.control.indi import INDIGains, indi_control, indi_init
+from quadsim.control.lqr import design_lqr, lqr_control
+from quadsim.control.reference import (
+    circle_reference,
+    helix_reference,
+    hover_reference,
+    lemniscate_reference,
+    step_reference,
+)
+from quadsim.damage import DamageProfile, MotorEfficiencyDecay, RotorDamageEvent, RotorLossEvent
+from quadsim.scenarios.runner import ControllerSpec, SimulationResult, simulate
+from quadsim.scenarios.vehicles import Vehicle, lee_vehicle, mueller_vehicle, spec_vehicle
+
+__all__ = [
+    "CONTROLLERS",
+    "QUICK_SCENARIOS",
+    "SCENARIOS",
+    "Scenario",
+    "make_controller",
+    "run_benchmark",
+]
+
+_ALTITUDE = 10.0  # m: every flight starts 10 m up (z_e = -10)
+_DT = 0.002  # s: 500 Hz control, as in Sun et al.'s simulation
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One scenario: what is flown, what counts as a pass and where the setting comes from.
+
+    Parameters
+    ----------
+    name : str
+        Identifier.
+    vehicle : callable
+        Vehicle factory.
+    trajectory : callable
+        ``trajectory(t) -> Reference``.
+    duration : float
+        Flight time, s.
+    profiles : callable
+        ``profiles(n) -> list of DamageProfile or None`` for ``n`` vehicles.
+    n_vehicles : int
+        Vehicles flown at once.
+    metric : str
+        ``"rmse"`` (position RMSE after ``window_start``), ``"peak"`` (peak position deviation),
+        ``"altitude_loss"`` (largest drop below the start altitude) or ``"settling"`` (time to
+        stay within 0.1 m of the target).
+    threshold : float
+        Pass if the metric is below it (m, or s for settling), for every vehicle, none failed.
+    source : str
+        Where the setting comes from.
+    window_start : float
+        Start of the RMSE window, s.
+    detection_delay : float, optional
+        Delay of the rotor-loss declaration, s.
+    x0 : callable, optional
+        ``x0(n) -> (n, 12)`` initial states; default at rest 10 m up.
+    """
+
+    name: str
+    vehicle: Callable[[], Vehicle]
+    trajectory: Callable[[np.ndarray], Any]
+    duration: float
+    profiles: Callable[[int], list]
+    n_vehicles: int
+    metric: str
+    threshold: float
+    source: str
+    window_start: float = 0.0
+    detection_delay: float | None = None
+    x0: Callable[[int], np.ndarray] | None = None
+
+
+def _none(n: int) -> list:
+    return [None] * n
+
+
+def _each_rotor(event: Callable[[int], Any]) -> Callable[[int], list]:
+    return lambda n: [DamageProfile([event(i % 4)]) for i in range(n)]
+
+
+def _at_rest(n: int) -> np.ndarray:
+    x0 = np.zeros((n, 12))
+    x0[:, 2] = -_ALTITUDE
+    return x0
+
+
+def _random_starts(n: int) -> np.ndarray:
+    rng = np.random.default_rng(2024)
+    x0 = _at_rest(n)
+    x0[:, 0:3] += rng.uniform(-0.5, 0.5, size=(n, 3))
+    x0[:, 6:8] = rng.uniform(-0.2, 0.2, size=(n, 2))
+    x0[:, 8] = rng.uniform(-np.pi, np.pi, size=n)
+    return x0
+
+
+def _random_faults(n: int) -> list:
+    rng = np.random.default_rng(2025)
+    return [
+        DamageProfile(
+            [RotorDamageEvent(float(rng.uniform(1.0, 3.0)), int(rng.integers(4)),
+                              mu=float(rng.uniform(0.5, 0.9)))]
+        )
+        for _ in range(n)
+    ]  # fmt: skip
+
+
+_HOVER = partial(hover_reference, position_ned=(0.0, 0.0, -_ALTITUDE))
+_WANG = "in the setting of Wang, Sun, van Kampen and Chu, Aerosp. Sci. Technol. 87 (2019)"
+
+SCENARIOS: tuple[Scenario, ...] = (
+    Scenario("hover", spec_vehicle, _HOVER, 5.0, _none, 1, "peak", 0.01,
+             "baseline: level hover from rest"),
+    Scenario("step_1m", spec_vehicle,
+             partial(step_reference, start_ned=(0, 0, -_ALTITUDE), end_ned=(1, 1, -_ALTITUDE - 1),
+                     t_step=0.5),
+             8.0, _none, 1, "settling", 6.0, "1 m steps on each axis (LITERATURE.md metrics)"),
+    Scenario("lee_helix", lee_vehicle, helix_reference, 6.0, _none, 1, "rmse", 0.01,
+             "Lee, Leok and McClamroch, CDC 2010: their helix, vehicle and gains",
+             window_start=3.0, x0=lambda n: np.zeros((n, 12))),
+    Scenario("circle", spec_vehicle,
+             partial(circle_reference, radius=1.0, period=6.0, center_ned=(0, 0, -_ALTITUDE)),
+             8.0, _none, 1, "rmse", 0.1, "circle tracking (LITERATURE.md metrics)",
+             window_start=2.0),
+    Scenario("lemniscate", spec_vehicle,
+             partial(lemniscate_reference, size=1.0, period=8.0, center_ned=(0, 0, -_ALTITUDE)),
+             8.0, _none, 1, "rmse", 0.1, "lemniscate tracking (LITERATURE.md metrics)",
+             window_start=2.0),
+    Scenario("loss50_hover", spec_vehicle, _HOVER, 6.0,
+             _each_rotor(lambda i: RotorDamageEvent(1.0, i, mu=0.5)), 4, "peak", 1.0,
+             f"50 % loss of each rotor in turn at hover, {_WANG}"),
+    Scenario("loss50_circle", spec_vehicle,
+             partial(circle_reference, radius=1.0, period=6.0, center_ned=(0, 0, -_ALTITUDE)),
+             8.0, _each_rotor(lambda i: RotorDamageEvent(3.0, i, mu=0.5)), 4, "rmse", 0.3,
+             f"50 % loss of each rotor in turn while tracking a circle, {_WANG}",
+             window_start=3.0),
+    Scenario("two_faults", spec_vehicle, _HOVER, 8.0,
+             lambda n: [DamageProfile([RotorDamageEvent(1.0, 0, mu=0.6),
+                                       RotorDamageEvent(3.0, 2, mu=0.7)])] * n, 1, "peak", 1.0,
+             "two successive faults, in the setting of Wang, van Kampen and Chu, "
+             "Aerosp. Sci. Technol. 95 (2019)"),
+    Scenario("wear_mu06", spec_vehicle, _HOVER, 8.0,
+             lambda n: [DamageProfile([MotorEfficiencyDecay(1.0, 2, tau=2.0, mu_floor=0.6)])] * n,
+             1, "peak", 0.5, "wear of M3 toward mu = 0.6 (exponential, tau 2 s)"),
+    *(
+        Scenario(f"rotor_loss_{int(delay * 1000)}ms", mueller_vehicle, _HOVER, 5.0,
+                 _each_rotor(lambda i: RotorLossEvent(1.0, i)), 4, "altitude_loss", 3.0,
+                 "complete loss of one rotor at hover, Mueller & D'Andrea's vehicle "
+                 f"(ICRA 2014; IJRR 2016), detection delay {delay * 1000:g} ms",
+                 detection_delay=delay)
+        for delay in (0.0, 0.05, 0.13)
+    ),
+    Scenario("monte_carlo", spec_vehicle, _HOVER, 5.0, _random_faults, 16, "peak", 1.5,
+             "seeded Monte-Carlo: 16 random starts, one partial fault each (mu 0.5-0.9, 1-3 s)",
+             x0=_random_starts),
+)  # fmt: skip
+"""The suite, in table order."""
+
+QUICK_SCENARIOS: tuple[Scenario, ...] = tuple(
+    s for s in SCENARIOS if s.name in ("hover", "lee_helix", "loss50_hover", "rotor_loss_0ms")
+)
+"""The scenarios of ``quadsim benchmark-ftc --quick`` (flown at a quarter of their duration)."""
+
+CONTROLLERS: tuple[str, ...] = ("cascade", "geometric", "indi", "lqr", "ftc")
+"""Controller names :func:`make_controller` knows (``nmpc`` too, with CasADi)."""
+
+
+def make_controller(name: str, vehicle: Vehicle, dt: float = _DT) -> ControllerSpec:
+    """Build the named controller with its default gains for ``vehicle``.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`CONTROLLERS` or ``"nmpc"``.
+    vehicle : Vehicle
+        The vehicle.
+    dt : float
+        Control period, s.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name.
+    """
+    params, alloc = vehicle.params, vehicle.allocator
+    cascade = CascadeGains.px4_defaults(dt, alloc, vehicle.omega_max)
+    if name == "cascade":
+        return ControllerSpec(name, cascade_control, cascade, cascade_init)
+    if name == "geometric":
+        mass = params.m
+        # Lee's gains are for his 4.34 kg vehicle: scale the attitude gains with inertia.
+        inertia_ratio = params.Jx / 0.0820
+        gains = GeometricGains(dt, 16.0 * mass, 5.6 * mass, 8.81 * inertia_ratio,
+                               2.54 * inertia_ratio)  # fmt: skip
+        return ControllerSpec(name, geometric_control, gains, geometric_init)
+    if name == "indi":
+        tau = vehicle.motor_tau if vehicle.motor_tau is not None else dt
+        gains = INDIGains.for_vehicle(dt, params, alloc, vehicle.omega_max, tau)
+        hover = float(np.sqrt(params.hover_thrust / (4.0 * alloc.k_T)))
+        return ControllerSpec(name, indi_control, gains, partial(indi_init, hover_omega=hover))
+    if name == "lqr":
+        return ControllerSpec(name, lqr_control, design_lqr(params), lambda shape: None)
+    if name == "ftc":
+        damping = (0.0, 0.0, max(vehicle.yaw_damping, 1e-4))
+        gains = FTCGains(cascade, alloc, vehicle.omega_max, damping, params)
+        return ControllerSpec(name, ftc_control, gains, ftc_init, output="rotor",
+                              on_rotor_loss=declare_rotor_loss)  # fmt: skip
+    if name == "nmpc":
+        from quadsim.control.mpc import build_mpc, mpc_control, mpc_init
+
+        gains = build_mpc(params, horizon=10, dt_mpc=0.1)
+        return ControllerSpec(name, mpc_control, gains, mpc_init, horizon=(10, 0.1))
+    raise ValueError(f"controller must be one of {(*CONTROLLERS, 'nmpc')}, got {name!r}")
+
+
+def _metric(scenario: Scenario, res: SimulationResult, scale: float) -> np.ndarray:
+    with np.errstate(over="ignore", invalid="ignore"):
+        err = np.linalg.norm(res.states[:, :, 0:3] - res.reference.pos, axis=-1)
+    if scenario.metric == "rmse":
+        window = res.time >= scenario.window_start * scale
+        return np.sqrt(np.mean(err[window] ** 2, axis=0))
+    if scenario.metric == "peak":
+        return err.max(axis=0)
+    if scenario.metric == "altitude_loss":
+        return np.maximum(res.states[:, :, 2] - res.states[0, :, 2], 0.0).max(axis=0)
+    outside = err > 0.1
+    last = np.where(outside.any(axis=0), len(res.time) - 1 - np.argmax(outside[::-1], axis=0), 0)
+    return res.time[np.minimum(last, len(res.time) - 1)]
+
+
+def run_benchmark(
+    controllers: tuple[str, ...] = CONTROLLERS,
+    scenarios: tuple[Scenario, ...] = SCENARIOS,
+    *,
+    duration_scale: float = 1.0,
+    dt: float = _DT,
+    on_result: Callable[[Scenario, str, SimulationResult], Any] | None = None,
+) -> list[dict[str, str]]:
+    """Fly every controller on every scenario; one table row per pair.
+
+    Parameters
+    ----------
+    controllers : tuple of str
+        Controller names (:func:`make_controller`).
+    scenarios : tuple of Scenario
+        Scenarios.
+    duration_scale : float
+        Multiplies every duration and RMSE window start (fault times stay).
+    dt : float
+        Control period, s.
+    on_result : callable, optional
+        ``on_result(scenario, controller, result)`` after each flight (for plots).
+
+    Returns
+    -------
+    list of dict
+        Keys ``scenario, controller, metric, value, threshold, pass, failed, source``. The
+        fault-tolerant controller is flown only where a rotor is lost (elsewhere it is the
+        cascade), the NMPC only on scenarios with one vehicle.
+    """
+    rows = []
+    for scenario in scenarios:
+        vehicle = scenario.vehicle()
+        n = scenario.n_vehicles
+        has_loss = scenario.detection_delay is not None
+        for name in controllers:
+            if (name == "ftc") != has_loss and not (name == "cascade" and has_loss):
+                continue
+            if name == "nmpc" and n != 1:
+                continue
+            spec = make_controller(name, vehicle, 0.02 if name == "nmpc" else dt)
+            x0 = (scenario.x0 or _at_rest)(n)
+            duration = scenario.duration * duration_scale
+            res = simulate(
+                vehicle, spec, scenario.trajectory, x0, duration,
+                0.02 if name == "nmpc" else dt, profiles=scenario.profiles(n),
+                detection_delay=scenario.detection_delay,
+            )  # fmt: skip
+            values = _metric(scenario, res, duration_scale)
+            worst = float(np.max(values))
+            passed = bool(worst < scenario.threshold and not res.failed.any())
+            unit = "s" if scenario.metric == "settling" else "m"
+            rows.append(
+                {
+                    "scenario": scenario.name,
+                    "controller": name,
+                    "metric": scenario.metric.replace("_", " "),
+                    "worst": f"{worst:.3g} {unit}" if worst < 1e3 else "diverged",
+                    "threshold": f"{scenario.threshold:g} {unit}",
+                    "pass": "yes" if passed else "no",
+                    "failed": f"{int(res.failed.sum())}/{n}",
+                    "source": scenario.source,
+                }
+            )
+            if on_result is not None:
+                on_result(scenario, name, res)
+    return rows
