@@ -762,6 +762,7 @@ def _closed_loop_demo(args: argparse.Namespace, viz: Any, out: Path) -> int:
             axes.set_ylabel(label)
         panels[0].legend()
         panels[-1].set_xlabel("time (s)")
+        figure.suptitle("Closed loop: M1 lost at 2 s, fault-tolerant controller recovers")
         _save_figure(figure, out / f"closed_loop.{args.format}", args.dpi)
     return ExitCode.OK
 
@@ -769,8 +770,14 @@ def _closed_loop_demo(args: argparse.Namespace, viz: Any, out: Path) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     viz = None if args.no_figures else _figure_module()
     out = _output_dir(Path(args.out))
-    if args.closed_loop:
-        return _closed_loop_demo(args, viz, out)
+    _open_loop_demo(args, viz, out)
+    if args.open_loop_only:
+        return ExitCode.OK
+    return _closed_loop_demo(args, viz, out)
+
+
+def _open_loop_demo(args: argparse.Namespace, viz: Any, out: Path) -> None:
+    """Fly the spec's scenarios open loop (hover, the three presets): a log and figure each."""
     rows = []
     for name in DEMO_SCENARIOS:
         data = {
@@ -799,7 +806,6 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     _say(args, table)
     figures = "" if viz is None else f" and {args.format.upper()} figures"
     _say(args, f"logs{figures} in {out}/, table in {out / 'summary.txt'}")
-    return ExitCode.OK
 
 
 _TABLE_START = "<!-- benchmark-ftc table: start -->"
@@ -1004,10 +1010,11 @@ def build_parser() -> argparse.ArgumentParser:
     demo = commands.add_parser(
         "demo",
         parents=[common],
-        help="fly hover and the three damage presets, open loop",
+        help="fly the damage presets open loop, then a rotor loss recovered in closed loop",
         description="Fly level hover and the damage presets LANZON_M1_LOSS, LU_M1_50PCT_LOSS "
-        "and WEAR_DEGRADATION_M3 from 10 m up, open loop (hover thrust held, no controller); "
-        "write a log and a figure per flight and print a summary table.",
+        "and WEAR_DEGRADATION_M3 from 10 m up, open loop (hover thrust held, no controller), "
+        "writing a log and a figure per flight and a summary table; then fly a hover in which "
+        "M1 is lost and the fault-tolerant controller recovers (a summary and a figure).",
     )
     demo.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     demo.add_argument(
@@ -1023,9 +1030,10 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--dpi", type=_positive, default=100.0, help="figure resolution")
     demo.add_argument("--no-figures", action="store_true", help="write logs and table only")
     demo.add_argument(
-        "--closed-loop",
+        "--open-loop-only",
         action="store_true",
-        help="instead: hover, loss of M1, recovery by the fault-tolerant controller, a figure",
+        help="skip the closed-loop flight (hover, loss of M1, recovery by the fault-tolerant "
+        "controller, a figure) that follows the open-loop ones",
     )
     demo.set_defaults(run=_cmd_demo)
 

@@ -302,8 +302,10 @@ def test_demo(in_tmp, capsys):
     names = sorted(p.name for p in (in_tmp / "d").iterdir())
     scenarios = ["hover", "lanzon_m1_loss", "lu_m1_50pct_loss", "wear_degradation_m3"]
     assert names == sorted(
-        [*(f"{s}.npz" for s in scenarios), *(f"{s}.png" for s in scenarios), "summary.txt"]
-    )
+        [*(f"{s}.npz" for s in scenarios), *(f"{s}.png" for s in scenarios), "summary.txt",
+         "closed_loop.png", "closed_loop.txt"]
+    )  # fmt: skip
+    assert "Closed loop (fault-tolerant controller)" in out
     for scenario in scenarios:
         assert scenario in out
     assert "m1_full_loss" in out and "0.00 1.00 1.00 1.00" in out
@@ -313,12 +315,16 @@ def test_demo(in_tmp, capsys):
 
 
 def test_demo_quiet_prints_nothing(in_tmp, capsys):
-    code, out, err = run(capsys, "demo", "--out", "d", "--duration", "0.1", "--no-figures", "-q")
+    code, out, err = run(
+        capsys, "demo", "--out", "d", "--duration", "0.1", "--no-figures", "--open-loop-only", "-q"
+    )
     assert (code, out, err) == (ExitCode.OK, "", "")
 
 
 def test_unwritable_output_exits_1(in_tmp, capsys):
     (in_tmp / "file").write_text("", "utf-8")
-    code, _, err = run(capsys, "demo", "--out", "file/sub", "--no-figures", "-q")
+    code, _, err = run(
+        capsys, "demo", "--out", "file/sub", "--no-figures", "--open-loop-only", "-q"
+    )
     assert code == ExitCode.FAILURE
     assert "cannot create folder 'file/sub'" in err

@@ -42,7 +42,7 @@ def test_recorded_doc_has_the_command_and_rows(name):
 
 
 def test_closed_loop_demo_recovers(tmp_path, capsys):
-    code = main(["demo", "--closed-loop", "--duration", "4", "--out", str(tmp_path), "--dpi", "30"])
+    code = main(["demo", "--duration", "4", "--out", str(tmp_path), "--dpi", "30"])
     out = capsys.readouterr().out
     assert code == ExitCode.OK
     assert (tmp_path / "closed_loop.png").exists()
