@@ -12,7 +12,6 @@ from quadsim.control import (
     helix_reference,
     hover_point,
     linearize,
-    relaxed_hover,
 )
 from quadsim.control.indi import second_order_filter
 from quadsim.rotors import motor_speed_at
@@ -106,27 +105,39 @@ def test_runner_motor_lag_is_the_rotor_module_closed_form():
     np.testing.assert_allclose(ours, theirs, rtol=1e-14)
 
 
-def test_relaxed_hover_is_an_equilibrium_of_the_model():
+def test_relaxed_hover_of_the_ftc_vehicle_is_an_equilibrium_of_the_model():
+    from quadsim import (
+        AeroOptions,
+        RotationalDamping,
+        extended_ode_6dof,
+        quad_relaxed_hover_ratios,
+        solve_relaxed_hover,
+    )
+    from quadsim.scenarios import make_controller
+
     vehicle = mueller_vehicle()
     params = vehicle.params
-    eq = relaxed_hover(params, vehicle.allocator, 3, damping=(0.0, 0.0, vehicle.yaw_damping))
+    damping = RotationalDamping(c_r=vehicle.yaw_damping)
+    ratios = quad_relaxed_hover_ratios(vehicle.allocator, 3, 0.5)
+    eq = solve_relaxed_hover(vehicle.allocator, params, damping, ratios)
     # In the setting of Mueller & D'Andrea (yaw rate about 18.8 rad/s there).
     # Rotor 3 (M4) lost: rotor 2 (M3) is opposite, rotors 0 and 1 (M1, M2) the neighbours.
-    assert eq.rotor_thrust[3] == 0.0
-    assert eq.rotor_thrust[0] == pytest.approx(eq.rotor_thrust[1], rel=1e-12)
-    assert eq.rotor_thrust[2] == pytest.approx(0.5 * eq.rotor_thrust[0], rel=1e-12)
-    assert 15.0 < abs(eq.omega[2]) < 22.0
-    # The model with these rotor thrusts at this spin: no angular acceleration, weight carried.
-    wrench = vehicle.allocator.matrix @ (eq.rotor_thrust / vehicle.allocator.k_T)
+    assert eq.rotor_thrusts[3] == 0.0
+    assert eq.rotor_thrusts[0] == pytest.approx(eq.rotor_thrusts[1], rel=1e-12)
+    assert eq.rotor_thrusts[2] == pytest.approx(0.5 * eq.rotor_thrusts[0], rel=1e-12)
+    assert 15.0 < abs(eq.body_rates[2]) < 22.0
+    # The model with these rotor thrusts at this spin: no angular acceleration (the solver's
+    # translational balance includes the linear drag of the circling centre of mass).
+    wrench = vehicle.allocator.matrix @ (eq.rotor_thrusts / vehicle.allocator.k_T)
     x = np.zeros(12)
-    x[9:12] = eq.omega
-    from quadsim import AeroOptions, RotationalDamping, extended_ode_6dof
+    x[9:12] = eq.body_rates
 
     aero = AeroOptions(rotational_damping=RotationalDamping(c_r=vehicle.yaw_damping)).as_array()
     dx = extended_ode_6dof(x, wrench, 0.0, params, aero)
     np.testing.assert_allclose(dx[9:12], 0.0, atol=1e-9)
-    assert wrench[0] * (-eq.axis[2]) == pytest.approx(params.m * params.g, rel=1e-9)
-    np.testing.assert_allclose(np.cross(eq.axis, eq.omega), 0.0, atol=1e-9)
+    np.testing.assert_allclose(np.cross(eq.axis_up, eq.body_rates), 0.0, atol=1e-9)
+    # The FTC holds exactly this axis for a loss of M4.
+    np.testing.assert_array_equal(make_controller("ftc", vehicle).gains.axes[3], eq.axis_up)
 
 
 def test_lee_helix_tracking_error_bound():

@@ -14,11 +14,9 @@ from quadsim.control.cascade import (
 from quadsim.control.ftc import (
     FTCGains,
     FTCState,
-    RelaxedHover,
     declare_rotor_loss,
     ftc_control,
     ftc_init,
-    relaxed_hover,
 )
 from quadsim.control.geometric import (
     GeometricGains,
@@ -51,7 +49,6 @@ __all__ = [
     "KinematicState",
     "LQRGains",
     "Reference",
-    "RelaxedHover",
     "cascade_control",
     "cascade_init",
     "circle_reference",
@@ -70,7 +67,6 @@ __all__ = [
     "lemniscate_reference",
     "linearize",
     "lqr_control",
-    "relaxed_hover",
     "step_reference",
     "torque_authority",
     "virtual_to_rotor",

@@ -8,8 +8,9 @@ INDI controllers of Sun et al. (TU Delft, RA-L 2018, ICRA 2020). The spin rate s
 the rotors' reaction torque meets the yaw drag ``gamma r``: without rotational damping there
 is no steady state.
 
-:func:`relaxed_hover` solves the equilibrium for a lost rotor: the opposite rotor at ``rho``
-times the thrust of the two neighbours (which are equal), and body rates ``omega`` with
+:func:`quadsim.relaxed_hover.solve_relaxed_hover` gives the equilibrium for a lost rotor
+(with :func:`~quadsim.relaxed_hover.quad_relaxed_hover_ratios`: the opposite rotor at ``rho``
+times the thrust of the two neighbours, which are equal), and body rates ``omega`` with
 
 .. math::
 
@@ -39,126 +40,25 @@ from typing import NamedTuple
 
 import numpy as np
 
-from quadsim._validation import check_positive, check_unit_interval
+from quadsim._validation import check_positive
+from quadsim.aero import RotationalDamping
 from quadsim.allocation import XConfigAllocator
 from quadsim.control.cascade import CascadeGains, CascadeState, cascade_control, cascade_init
 from quadsim.control.geometry import kinematic_state
 from quadsim.control.mixing import virtual_to_rotor
 from quadsim.control.reference import Reference
 from quadsim.params import QuadrotorParameters
+from quadsim.relaxed_hover import quad_relaxed_hover_ratios, solve_relaxed_hover
 
 __all__ = [
     "FTCGains",
     "FTCState",
-    "RelaxedHover",
     "declare_rotor_loss",
     "ftc_control",
     "ftc_init",
-    "relaxed_hover",
 ]
 
 _E3 = np.array([0.0, 0.0, 1.0])
-
-
-class RelaxedHover(NamedTuple):
-    """The relaxed-hover equilibrium with one rotor lost.
-
-    Attributes
-    ----------
-    axis : numpy.ndarray
-        ``n``, the up-pointing body axis held vertical, unit, body FRD (3,).
-    omega : numpy.ndarray
-        Body rates, rad/s (3,), parallel to ``n``.
-    rotor_thrust : numpy.ndarray
-        Thrust of each rotor, N (4,), 0 for the lost one.
-    """
-
-    axis: np.ndarray
-    omega: np.ndarray
-    rotor_thrust: np.ndarray
-
-
-def _opposite(allocator: XConfigAllocator, rotor: int) -> int:
-    positions = allocator.rotor_positions
-    return int(np.argmin(np.linalg.norm(positions + positions[rotor], axis=1)))
-
-
-def relaxed_hover(
-    params: QuadrotorParameters,
-    allocator: XConfigAllocator,
-    lost_rotor: int,
-    *,
-    damping: tuple[float, float, float],
-    rho: float = 0.5,
-) -> RelaxedHover:
-    """Solve the relaxed hover with ``lost_rotor`` gone (Newton's method on four unknowns).
-
-    Parameters
-    ----------
-    params : QuadrotorParameters
-        Mass, gravity, inertia.
-    allocator : XConfigAllocator
-        Rotor geometry and coefficients (ids in PX4 Quad-X order).
-    lost_rotor : int
-        0-based id of the lost rotor.
-    damping : tuple of float
-        Rotational damping ``(c_p, c_q, c_r)``, N*m*s; ``c_r`` must be > 0.
-    rho : float
-        Thrust of the rotor opposite the lost one over that of each neighbour, in ``(0, 1]``
-        (Mueller and D'Andrea: 0.5).
-
-    Returns
-    -------
-    RelaxedHover
-        Axis, rates and rotor thrusts.
-
-    Raises
-    ------
-    ValueError
-        If ``lost_rotor`` is out of range, ``c_r <= 0``, ``rho`` not in ``(0, 1]``, or
-        Newton's method does not converge.
-    """
-    if not 0 <= lost_rotor < allocator.n_rotors:
-        raise ValueError(f"lost_rotor must be in [0, {allocator.n_rotors}), got {lost_rotor!r}")
-    c = np.array(damping, dtype=np.float64)
-    if c.shape != (3,) or not c[2] > 0.0:
-        raise ValueError(f"damping must be (c_p, c_q, c_r) with c_r > 0, got {damping!r}")
-    rho = check_unit_interval(rho, "rho")
-    if rho == 0.0:
-        raise ValueError("rho must be > 0, got 0.0")
-    opposite = _opposite(allocator, lost_rotor)
-    share = np.ones(allocator.n_rotors)
-    share[lost_rotor] = 0.0
-    share[opposite] = rho
-    inertia = params.inertia
-    mix = allocator.matrix / allocator.k_T  # rows: T, tau per newton of rotor thrust
-
-    def residual(z: np.ndarray) -> np.ndarray:
-        wrench = mix @ (share * z[0])
-        omega = z[1:4]
-        torque = wrench[1:4] - c * omega - np.cross(omega, inertia * omega)
-        vertical = wrench[0] * abs(omega[2]) / np.linalg.norm(omega) - params.m * params.g
-        return np.array([vertical / params.m, *(torque / inertia)])
-
-    f0 = params.hover_thrust / share.sum()
-    yaw_torque = (mix @ (share * f0))[3]
-    z = np.array([f0, 0.0, 0.0, yaw_torque / c[2]])
-    for _ in range(50):
-        res = residual(z)
-        if np.max(np.abs(res)) < 1e-12:
-            break
-        jac = np.empty((4, 4))
-        for j in range(4):
-            h = 1e-7 * max(1.0, abs(z[j]))
-            dz = np.zeros(4)
-            dz[j] = h
-            jac[:, j] = (residual(z + dz) - residual(z - dz)) / (2.0 * h)
-        z = z - np.linalg.solve(jac, res)
-    else:
-        raise ValueError(f"relaxed_hover did not converge for lost_rotor={lost_rotor}")
-    omega = z[1:4]
-    axis = -np.sign(omega[2]) * omega / np.linalg.norm(omega)
-    return RelaxedHover(axis, omega, share * z[0])
 
 
 @dataclass(frozen=True)
@@ -216,12 +116,12 @@ class FTCGains:
         object.__setattr__(self, "damping", tuple(float(v) for v in self.damping))
         n = self.allocator.n_rotors
         params = self.vehicle
+        damping = RotationalDamping(*self.damping)
         axes = np.empty((n, 3))
         inverse = np.zeros((n, n, 3))
         for lost in range(n):
-            axes[lost] = relaxed_hover(
-                params, self.allocator, lost, damping=self.damping, rho=self.rho
-            ).axis
+            ratios = quad_relaxed_hover_ratios(self.allocator, lost, self.rho)
+            axes[lost] = solve_relaxed_hover(self.allocator, params, damping, ratios).axis_up
             healthy = [i for i in range(n) if i != lost]
             inverse[lost, healthy] = np.linalg.inv(self.allocator.matrix[0:3, healthy])
         object.__setattr__(self, "_axes", axes)
