@@ -63,3 +63,4 @@ validation:
     unrecognized_links: warn
 exclude_docs: |
   figures/*.py
+  figures/**/*.md
