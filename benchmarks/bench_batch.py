@@ -20,8 +20,8 @@ from numba import njit, prange
 from timing import Timing, measure_block, print_table, row
 
 from quadsim import BatchQuadrotor, QuadrotorParameters, quadrotor_ode_6dof, rk4_step
-from quadsim.aero import AeroOptions, RotorDrag
-from quadsim.wind import ConstantWind
+from quadsim.aero import AeroOptions, GroundEffect, QuadraticDrag, RotationalDamping, RotorDrag
+from quadsim.wind import ConstantWind, Gust1Cosine
 
 SIZES = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000]
 WORK = 4_000_000  # vehicle-steps per timed call (fewer for N = 1, 10: at most MAX_STEPS steps)
@@ -149,24 +149,38 @@ def step_rows(sizes=(10_000, 1_000_000), runs=5) -> list[str]:
     return out
 
 
+AERO_CASES = {
+    "rotor drag + wind": AeroOptions(rotor_drag=RotorDrag(), wind=ConstantWind((3.0, -1.0, 0.0))),
+    "every deterministic term": AeroOptions(
+        quadratic_drag=QuadraticDrag(0.02, 0.02, 0.04),
+        rotor_drag=RotorDrag(),
+        rotational_damping=RotationalDamping(c_p=1e-3, c_q=1e-3),
+        ground_effect=GroundEffect(rotor_radius=0.12),
+        wind=ConstantWind((3.0, -1.0, 0.0)),
+        gust=Gust1Cosine(start_time=0.0, duration=1.0, amplitude_ned=(0.0, 2.0, 0.0)),
+    ),
+}
+"""``BatchQuadrotor(aero=...)`` cases timed by :func:`aero_rows`."""
+
+
 def aero_rows(sizes=(10_000, 1_000_000), work=WORK, runs=5) -> list[str]:
-    """Rollout with rotor drag and a constant wind on, against the plain rollout (same N)."""
-    aero = AeroOptions(rotor_drag=RotorDrag(), wind=ConstantWind((3.0, -1.0, 0.0)))
+    """Rollouts with each of :data:`AERO_CASES` on, against the plain rollout (same N, same run)."""
     out = []
     for n in sizes:
         n_steps = max(1, min(MAX_STEPS, work // n))
         u = np.tile([QuadrotorParameters().hover_thrust, 0.001, -0.001, 0.0005], (n, 1))
         timings = {}
-        for name, options in (("plain", None), ("aero", aero)):
+        for name, options in (("plain", None), *AERO_CASES.items()):
             batch = BatchQuadrotor(n, _states(n), dt=DT, aero=options)
 
             def roll(batch=batch, u=u, n_steps=n_steps):
                 batch.rollout(u, n_steps, return_history=False)
 
             timings[name] = measure_block(roll, runs=runs)
-        share = timings["plain"].median / timings["aero"].median
-        out.append(_rate_row("BatchQuadrotor.rollout, rk4, rotor drag + wind", n, timings["aero"],
-                             n * n_steps, f"{share:.2f}x plain"))  # fmt: skip
+        for name in AERO_CASES:
+            share = timings["plain"].median / timings[name].median
+            out.append(_rate_row(f"BatchQuadrotor.rollout, rk4, {name}", n, timings[name],
+                                 n * n_steps, f"{share:.2f}x plain"))  # fmt: skip
     return out
 
 

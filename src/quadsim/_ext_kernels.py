@@ -11,12 +11,11 @@ kernels to the NumPy reference :func:`quadsim.aero.extended_ode_6dof`.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from quadsim._kernels import (
     METHOD_EULER,
     STATUS_BAD_INPUT,
-    STATUS_OK,
     check_step,
     effective_mix_into,
     sincos,
@@ -24,7 +23,7 @@ from quadsim._kernels import (
 from quadsim.aero import aero_wrench
 from quadsim.dynamics.euler6dof import body_to_earth_entries, euler6dof_rhs_trig
 
-__all__ = ["advance_batch_ext", "ext_advance_rotor_piece", "ext_rhs_into", "ext_step_into"]
+__all__ = ["ext_advance_rotor_piece", "ext_rhs_into", "ext_step_into"]
 
 _N_STATE = 12
 _N_CONTROL = 4
@@ -145,40 +144,3 @@ def ext_advance_rotor_piece(x, omega_sq, t_a, t_b, p, mix, d, method, out, work,
     for i in range(_N_STATE):
         out[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return check_step(x, out)
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def advance_batch_ext(x, u, params, t0, dt, method, n_steps, status, steps_done, history, a,
-                      ext):  # fmt: skip
-    """Advance N vehicles ``n_steps`` steps of the extended model, one :func:`ext_step_into` each.
-
-    The contract of :func:`quadsim._batch_kernels.advance_batch` (``x`` (N, 12) in place, ``u``
-    (1 or n_steps, N, 4), ``params`` (1 or N, 8), a failing vehicle frozen with its status,
-    ``history`` (n_steps + 1, N, 12) or empty) with the packed terms ``a`` and the per-step
-    inputs ``ext`` shared by every vehicle; vehicle ``v`` is at time ``t0 + steps_done[v] * dt``.
-    """
-    n = x.shape[0]
-    per_step_u = u.shape[0] > 1
-    per_vehicle_params = params.shape[0] > 1
-    record = history.shape[0] > 0
-    for lane in prange(n):
-        v = np.int64(lane)  # prange's index is unsigned; keep the row arithmetic signed
-        states = np.empty((2, _N_STATE))
-        controls = np.empty((1, _N_CONTROL))
-        work = np.empty((5, _N_STATE))
-        p = params[v if per_vehicle_params else 0]
-        if record:
-            history[0, v] = x[v]
-        for step in range(n_steps):
-            if status[v] == STATUS_OK:
-                states[0] = x[v]
-                t = t0 + steps_done[v] * dt
-                code = ext_step_into(states, controls, 0, u[step if per_step_u else 0, v], t, dt,
-                                     p, method, a, ext, work)  # fmt: skip
-                if code == STATUS_OK:
-                    x[v] = states[1]
-                    steps_done[v] += 1
-                else:
-                    status[v] = code
-            if record:
-                history[step + 1, v] = x[v]

@@ -47,6 +47,7 @@ __all__ = [
     "RotorDrag",
     "active_aero",
     "aero_wrench",
+    "aero_wrench_gust",
     "extended_ode_6dof",
     "ground_effect_ratio",
 ]
@@ -227,6 +228,27 @@ def aero_wrench(z_e, u_b, v_b, w_b, p, q, r, r11, r12, r13, r21, r22, r23, r31, 
     tuple
         ``(f_x, f_y, f_z, m_x, m_y, m_z)`` in the body frame.
     """
+    gust = 0.0
+    if a[25] != 0.0 and a[19] != 0.0:
+        gust = gust_1cosine(t, a[20], a[21])
+    return aero_wrench_gust(z_e, u_b, v_b, w_b, p, q, r, r11, r12, r13, r21, r22, r23, r31, r32,
+                            r33, thrust, gust, m, kdx, kdy, kdz, a, ext)  # fmt: skip
+
+
+@register_jitable
+def aero_wrench_gust(z_e, u_b, v_b, w_b, p, q, r, r11, r12, r13, r21, r22, r23, r31, r32, r33,
+                     thrust, gust, m, kdx, kdy, kdz, a, ext):  # fmt: skip
+    """:func:`aero_wrench` with the gust shape ``gust`` (:func:`gust_1cosine`) given.
+
+    The batch kernels evaluate the gust (a libm cosine) lane by lane outside their vectorised
+    loop and pass it here; ``a`` and ``ext`` may be arrays or tuples (constant indices only).
+    With no gust set, ``gust`` must be 0.
+
+    Returns
+    -------
+    tuple
+        ``(f_x, f_y, f_z, m_x, m_y, m_z)`` in the body frame, N and N*m.
+    """
     f_x = ext[0] + 0.0 * u_b
     f_y = ext[1] + 0.0 * v_b
     f_z = ext[2] + 0.0 * w_b
@@ -234,9 +256,6 @@ def aero_wrench(z_e, u_b, v_b, w_b, p, q, r, r11, r12, r13, r21, r22, r23, r31, 
     m_y = ext[4] + 0.0 * q
     m_z = ext[5] + 0.0 * r
     if a[25] != 0.0:
-        gust = 0.0
-        if a[19] != 0.0:
-            gust = gust_1cosine(t, a[20], a[21])
         wind_n = a[16] + ext[6] + gust * a[22]
         wind_e = a[17] + ext[7] + gust * a[23]
         wind_d = a[18] + ext[8] + gust * a[24]

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from quadsim import _batch_kernels, _ext_kernels, _kernels
+from quadsim import _batch_aero_kernels, _batch_kernels, _kernels
 from quadsim._validation import (
     as_real_array,
     check_choice,
@@ -166,9 +166,10 @@ class BatchQuadrotor:
         Opt-in aerodynamic and wind terms for every vehicle (keyword-only): drag, damping,
         ground effect, constant wind and gust; each vehicle then equals an
         :class:`~quadsim.model_extended.ExtendedQuadrotor` with the same terms bit for bit
-        (one compiled call per rollout, vehicles in parallel). Not with turbulence or the rotor
-        path (``command="rotor"``, damage, saturation): those raise ``ValueError``. ``None`` or
-        every term off: the spec's kernel, unchanged.
+        (one compiled call per rollout, the SIMD chunk kernel of
+        :mod:`quadsim._batch_aero_kernels`). Not with turbulence or the rotor path
+        (``command="rotor"``, damage, saturation): those raise ``ValueError``; no motor lag in
+        the batch. ``None`` or every term off: the spec's kernel, unchanged.
     damage_event_callback : callable, optional
         ``f(event, state)`` once per fired event (keyword-only).
 
@@ -367,18 +368,20 @@ class BatchQuadrotor:
         if self._fleet is not None:
             self._advance_rotors(u3, n_steps, history)
             return
+        threaded = self._n > _batch_kernels.CHUNK and self._n * n_steps >= _PARALLEL_MIN_WORK
         if self._aero is not None:
-            _ext_kernels.advance_batch_ext(
+            aero_kernel = (
+                _batch_aero_kernels.advance_batch_aero
+                if threaded
+                else _batch_aero_kernels.advance_batch_aero_serial
+            )
+            aero_kernel(
                 self._x, u3, self._param_table, self._t0, self._dt, self._method_id, n_steps,
                 self._status, self._steps_done, history, self._aero_array, self._ext,
             )  # fmt: skip
             self._k += n_steps
             return
-        kernel = (
-            _batch_kernels.advance_batch
-            if self._n > _batch_kernels.CHUNK and self._n * n_steps >= _PARALLEL_MIN_WORK
-            else _batch_kernels.advance_batch_serial
-        )
+        kernel = _batch_kernels.advance_batch if threaded else _batch_kernels.advance_batch_serial
         kernel(self._x, u3, self._param_table, self._dt, self._method_id, n_steps,
                self._status, self._steps_done, history)  # fmt: skip
         self._k += n_steps

@@ -6,8 +6,10 @@ import pytest
 from quadsim import (
     BatchQuadrotor,
     DamageProfile,
+    GimbalLockError,
     NonlinearQuadrotorEnv,
     RotorDamageEvent,
+    VehicleStatus,
     XConfigAllocator,
 )
 from quadsim.aero import AeroOptions, GroundEffect, QuadraticDrag, RotationalDamping, RotorDrag
@@ -120,6 +122,37 @@ def test_batch_with_aero_is_the_extended_model_per_vehicle_bit_for_bit():
     for k in range(steps):
         again.step(u[k])
     np.testing.assert_array_equal(again.states, history[-1])
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+def test_batch_aero_simd_chunks_are_the_extended_model_bit_for_bit(integrator):
+    # 150 vehicles: two full SIMD chunks and a padded one, threaded (150 * 120 >= 16384); some
+    # angles outside the branch-free sincos range, one vehicle driven through theta = 90 deg.
+    n, steps = 150, 120
+    rng = np.random.default_rng(21)
+    x0 = np.tile(X0, (n, 1)) + rng.normal(0, 0.1, (n, 12))
+    x0[:4, 6] = (2e6, -3e6, 1e5, 4e5)  # the first two beyond SINCOS_REDUCTION_LIMIT (8.2e5)
+    x0[7, 6:12] = (0.0, 1.5, 0.0, 0.0, 3.0, 0.0)
+    u = HOVER + np.zeros((steps, n, 4))
+    u[..., 1:] = rng.normal(0, 0.02, (steps, n, 3))
+    batch = BatchQuadrotor(n, x0, integrator=integrator, aero=AERO, t0=0.1)
+    history = batch.rollout(u, steps)
+    locked = 0
+    for v in range(n):
+        model = ExtendedQuadrotor(x0[v], t0=0.1, integrator=integrator, aero=AERO)
+        try:
+            for k in range(steps):
+                model.run_step(u[k, v])
+        except GimbalLockError:
+            locked += 1
+            assert batch.status[v] == VehicleStatus.GIMBAL_LOCK
+        done = model.step_count
+        assert batch.steps_completed[v] == done
+        np.testing.assert_array_equal(history[: done + 1, v], model.state_history)
+        np.testing.assert_array_equal(
+            history[done:, v], np.broadcast_to(history[done, v], (steps + 1 - done, 12))
+        )
+    assert locked == 1
 
 
 def test_batch_aero_off_is_the_plain_batch_and_bad_combinations_are_refused():
