@@ -10,9 +10,9 @@ entry             shape, dtype          meaning
 ``times``         (N+1,) float64        time of each state, s (``k * dt``)
 ``states``        (N+1, 12) float64     state at each time (see :mod:`quadsim.state`: NED m,
                                         body m/s, ZYX Euler rad, body rad/s)
-``actions``       (N, 4) float64        the command of each step as given: virtual
-                                        ``[T, tau_x, tau_y, tau_z]`` (N, N*m) or rotor
-                                        speeds squared ((rad/s)^2), per ``action_space``
+``actions``       (N, 4) float64        the command of each step as given, per ``action_space``:
+                                        virtual ``[T, tau_x, tau_y, tau_z]`` (N, N*m), or
+                                        rotor speeds squared ((rad/s)^2, (N, n_rotors))
 ``controls``      (N, 4) float64        virtual control ``[T, tau]`` delivered at the start of
                                         each step, after saturation and damage (N, N*m)
 ``rotor_commands``  (N, n_rotors) f8    commanded rotor speeds squared before saturation and
@@ -242,9 +242,10 @@ class FlightLog:
         if n_states < 1:
             raise ValueError(f"times must have shape (N+1,), got {arrays['times'].shape}")
         n_rotors = arrays["mu"].shape[-1] if arrays["mu"].ndim == 2 else -1
+        rotor_actions = self.metadata.get("action_space") == ActionMode.ROTOR.value
         expected = {
             "states": (n_states, STATE_SIZE),
-            "actions": (n_states - 1, CONTROL_SIZE),
+            "actions": (n_states - 1, n_rotors if rotor_actions else CONTROL_SIZE),
             "controls": (n_states - 1, CONTROL_SIZE),
             "rotor_commands": (n_states - 1, n_rotors),
             "mu": (n_states, n_rotors),
@@ -270,8 +271,8 @@ class FlightLog:
         env: NonlinearQuadrotorEnv,
         actions: Any,
         *,
-        integrator: str = "rk4",
-        action_space: str = "virtual",
+        integrator: str | None = None,
+        action_space: str | None = None,
         damage_profile: DamageProfile | None = None,
         termination: str | None = None,
         name: str = "flight",
@@ -292,10 +293,10 @@ class FlightLog:
         actions : array_like
             (step_count, 4) the actions given to :meth:`~quadsim.NonlinearQuadrotorEnv.step`,
             in order (a step that terminated the episode is not part of it).
-        integrator : {"rk4", "euler"}
-            The env's integrator.
-        action_space : {"virtual", "rotor"}
-            The env's action mode.
+        integrator : {"rk4", "euler"}, optional
+            The env's integrator; ``None`` (default) reads it from the env.
+        action_space : {"virtual", "rotor"}, optional
+            The env's action mode; ``None`` (default) reads it from the env.
         damage_profile : DamageProfile, optional
             The env's damage profile (metadata only; the fired events come from the env).
         termination : str, optional
@@ -314,15 +315,23 @@ class FlightLog:
         TypeError
             If ``env`` is not a :class:`~quadsim.NonlinearQuadrotorEnv`.
         ValueError
-            If ``actions`` does not have one row of 4 finite numbers per step taken, or an
-            option is not one of its choices.
+            If ``actions`` does not have one row per step taken (4 finite numbers, or one per
+            rotor in rotor mode), or an option is not one of its choices.
         """
         if not isinstance(env, NonlinearQuadrotorEnv):
             raise TypeError(
                 f"env must be a NonlinearQuadrotorEnv (unwrapped), got {type(env).__name__}"
             )
-        method = check_choice(integrator, "integrator", [m.value for m in Integrator])
-        mode = check_choice(action_space, "action_space", [m.value for m in ActionMode])
+        method = check_choice(
+            env.integrator if integrator is None else integrator,
+            "integrator",
+            [m.value for m in Integrator],
+        )
+        mode = check_choice(
+            env.action_mode if action_space is None else action_space,
+            "action_space",
+            [m.value for m in ActionMode],
+        )
         if termination is not None:
             termination = check_choice(
                 termination, "termination", [r.value for r in TerminationReason]
@@ -333,13 +342,14 @@ class FlightLog:
                 f"{type(damage_profile).__name__}"
             )
         n_steps = env.step_count
-        commands = np.array(actions, dtype=np.float64).reshape(-1, CONTROL_SIZE)
+        allocator = env.allocator
+        width = CONTROL_SIZE if mode == ActionMode.VIRTUAL.value else allocator.n_rotors
+        commands = np.array(actions, dtype=np.float64).reshape(-1, width)
         if commands.shape[0] != n_steps or not np.isfinite(commands).all():
             raise ValueError(
-                f"actions must be {n_steps} finite rows of 4 (one per step taken), got "
+                f"actions must be {n_steps} finite rows of {width} (one per step taken), got "
                 f"shape {np.shape(actions)}"
             )
-        allocator = env.allocator
         if mode == ActionMode.VIRTUAL.value:
             rotor_commands = allocator.unmix(commands)
         else:
@@ -411,9 +421,9 @@ class FlightLog:
         return QuadrotorParameters(**self.metadata["params"])
 
     @property
-    def allocator(self) -> XConfigAllocator:
-        """The rotor mixer (a new object built from the metadata)."""
-        return XConfigAllocator(**self.metadata["allocator"])
+    def allocator(self) -> Any:
+        """The rotor mixer (a new XConfigAllocator or MultirotorAllocator from the metadata)."""
+        return _allocator_from_record(self.metadata["allocator"])
 
     @property
     def damage_profile(self) -> DamageProfile | None:
@@ -616,8 +626,31 @@ def load_log(path: str | Path) -> FlightLog:
         raise ValueError(f"{source}: {exc}") from exc
 
 
-def _allocator_record(allocator: XConfigAllocator) -> dict[str, float]:
-    return {"k_T": allocator.k_T, "k_M": allocator.k_M, "arm_length": allocator.arm_length}
+def _allocator_record(allocator: Any) -> dict[str, Any]:
+    """Metadata of the mixer: an X-config's three constants, or a general frame's geometry."""
+    if isinstance(allocator, XConfigAllocator):
+        return {"k_T": allocator.k_T, "k_M": allocator.k_M, "arm_length": allocator.arm_length}
+    return {
+        "kind": "multirotor",
+        "name": allocator.name,
+        "rotor_positions": np.asarray(allocator.rotor_positions).tolist(),
+        "rotor_spin": np.asarray(allocator.rotor_spin).tolist(),
+        "thrust_directions": np.asarray(allocator.thrust_directions).tolist(),
+        "k_T": allocator.k_T,
+        "k_M": allocator.k_M,
+    }
+
+
+def _allocator_from_record(record: dict[str, Any]) -> Any:
+    """Rebuild the mixer recorded by :func:`_allocator_record`."""
+    if record.get("kind") != "multirotor":
+        return XConfigAllocator(**record)
+    from quadsim.frames import MultirotorAllocator
+
+    return MultirotorAllocator(
+        record["rotor_positions"], record["rotor_spin"], record["k_T"], record["k_M"],
+        thrust_directions=record["thrust_directions"], name=record["name"],
+    )  # fmt: skip
 
 
 def _version() -> str:

@@ -222,3 +222,25 @@ def test_load_refuses_a_newer_format(damaged, tmp_path):
     np.savez(path, **arrays)
     with pytest.raises(ValueError, match="format_version 99"):
         load_log(path)
+
+
+def test_log_of_a_hexacopter_in_rotor_mode_round_trips(tmp_path):
+    from quadsim.fault_profiles import rotor_loss_profile
+    from quadsim.frames import multirotor_frame
+
+    hexa = multirotor_frame("hexa_x")
+    env = quadsim.NonlinearQuadrotorEnv(
+        np.zeros(12), 30, allocator=hexa, action_space="rotor",
+        damage_profile=rotor_loss_profile(6, [0], 0.1),
+    )  # fmt: skip
+    env.reset()
+    actions = np.full((30, 6), env.params.hover_thrust / (6 * hexa.k_T))
+    for action in actions:
+        env.step(action)
+    log = FlightLog.from_env(env, actions, name="hexa")
+    assert log.metadata["action_space"] == "rotor" and log.actions.shape == (30, 6)
+    log.save(tmp_path / "hexa.npz")
+    back = load_log(tmp_path / "hexa.npz")
+    assert back == log
+    np.testing.assert_array_equal(back.allocator.matrix, hexa.matrix)
+    assert back.mu[-1, 0] == 0.0 and back.n_rotors == 6

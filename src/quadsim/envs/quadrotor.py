@@ -553,6 +553,16 @@ class NonlinearQuadrotorEnv(gym.Env):
         return None if self._belief_path is None else self._belief_path.manager.state
 
     @property
+    def integrator(self) -> str:
+        """Integration method name, ``"rk4"`` or ``"euler"``."""
+        return self._integrator.value
+
+    @property
+    def action_mode(self) -> str:
+        """What an action means: ``"virtual"`` or ``"rotor"``."""
+        return self._mode.value
+
+    @property
     def omega_bounds(self) -> tuple[float, float]:
         """``(omega_min, omega_max)``, rad/s."""
         return self._omega_bounds
