@@ -16,11 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from quadsim import _ext_kernels, _kernels
+from quadsim import _ext_kernels, _kernels, _quat_kernels
 from quadsim.damage.events import DamageEvent
 from quadsim.damage.manager import RotorDamageManager
 from quadsim.damage.profile import DamageProfile
-from quadsim.state import STATE_SIZE
 
 __all__ = ["NO_DAMAGE", "RotorPath"]
 
@@ -47,6 +46,9 @@ class RotorPath:
         self.aero: tuple[np.ndarray, np.ndarray] | None = None
         """Opt-in terms for the pieces: ``(packed terms, per-step inputs)`` of
         :mod:`quadsim.aero`, read by reference at each step; ``None`` for the spec's model."""
+        self.quaternion = False
+        """Integrate the 13-state quaternion model (:func:`quadsim._quat_kernels.
+        quat_advance_rotor_piece`) instead of the Euler one (no aero terms then)."""
         self._mix_scratch = np.empty(n_rotors)
         self.reset(None)
 
@@ -116,7 +118,7 @@ class RotorPath:
         fired: list[DamageEvent] = []
         x_a, t_a = x_prev, t_prev
         for t_b in cuts:
-            piece = np.empty(STATE_SIZE)
+            piece = np.empty_like(x_prev)
             status = self._piece(x_a, omega_sq_sat, t_a, t_b, params, mix, method, piece, work,
                                  u_work)  # fmt: skip
             if status != _kernels.STATUS_OK:
@@ -128,7 +130,12 @@ class RotorPath:
         return status, fired
 
     def _piece(self, x_a, omega_sq_sat, t_a, t_b, params, mix, method, out, work, u_work) -> int:
-        """One piece: the spec's kernel, or the extended one when :attr:`aero` is set."""
+        """One piece: the spec's kernel, the extended one (:attr:`aero`) or the quaternion one."""
+        if self.quaternion:
+            return _quat_kernels.quat_advance_rotor_piece(
+                x_a, omega_sq_sat, t_a, t_b, params, mix, self.rows, method, out, work, u_work,
+                self._mix_scratch,
+            )  # fmt: skip
         if self.aero is None:
             return _kernels.advance_rotor_piece(
                 x_a, omega_sq_sat, t_a, t_b, params, mix, self.rows, method, out, work, u_work

@@ -19,7 +19,7 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from quadsim import _ext_kernels, _kernels
+from quadsim import _ext_kernels, _kernels, _quat_kernels
 from quadsim._validation import (
     as_finite_vector,
     check_choice,
@@ -33,9 +33,11 @@ from quadsim.damage.manager import DamageLogEntry
 from quadsim.damage.profile import DamageProfile
 from quadsim.damage.state import RotorDamageState
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
+from quadsim.dynamics.quaternion import QUATERNION_STATE_SIZE, quaternion_state_to_euler_state
 from quadsim.fault_profiles import delayed_profile
 from quadsim.frames import check_allocator, effectiveness_weighted_inverse
 from quadsim.integrators import Integrator
+from quadsim.model_quaternion import QUATERNION_NORM_TOLERANCE
 from quadsim.params import QuadrotorParameters
 from quadsim.rotor_path import RotorPath
 from quadsim.saturation import (
@@ -103,15 +105,19 @@ class NonlinearQuadrotorEnv(gym.Env):
 
     ============  ==============================================================================
     Observation   ``Box(-inf, inf, (12,), float64)``: the full state (NED position m, body
-                  velocity m/s, ZYX Euler angles rad, body rates rad/s).
+                  velocity m/s, ZYX Euler angles rad, body rates rad/s). With
+                  ``attitude="quaternion"``: ``Box(-inf, inf, (13,), float64)``, the quaternion
+                  model's state (the angles replaced by the unit quaternion ``[q_w, q_x, q_y,
+                  q_z]``, scalar first, body -> earth; see ``docs/quaternion.md``).
     Action        ``"virtual"``: ``Box([thrust_min, -torque_max x3], [thrust_max, torque_max x3])``
                   of ``[T, tau_x, tau_y, tau_z]`` (N, N*m). ``"rotor"``:
                   ``Box(omega_min^2, omega_max^2, (n_rotors,))`` of rotor speeds squared,
                   (rad/s)^2 (n_rotors = 4 for the default allocator).
     Reward        ``reward_fn(obs, action, next_obs, info)`` if given, else 0.0.
     Start state   ``initial_state`` (or ``reset(options={"initial_state": ...})``); nothing random.
-    Termination   gimbal lock or a non-finite state (``info["termination"]`` says which); the
-                  last finite state is returned and later steps return it unchanged.
+    Termination   gimbal lock (Euler attitude only) or a non-finite state
+                  (``info["termination"]`` says which); the last finite state is returned and
+                  later steps return it unchanged.
     Truncation    after ``number_time_steps`` steps.
     ============  ==============================================================================
 
@@ -153,7 +159,10 @@ class NonlinearQuadrotorEnv(gym.Env):
     Parameters
     ----------
     initial_state : array_like
-        12-element initial state (see :mod:`quadsim.state`).
+        12-element initial state (see :mod:`quadsim.state`); with ``attitude="quaternion"`` a
+        13-element quaternion state (:data:`~quadsim.dynamics.quaternion.QUATERNION_STATE_NAMES`,
+        unit quaternion within :data:`~quadsim.model_quaternion.QUATERNION_NORM_TOLERANCE`,
+        normalised).
     number_time_steps : int
         Episode length cap (steps, >= 1); the episode truncates after it.
     dt : float
@@ -195,6 +204,13 @@ class NonlinearQuadrotorEnv(gym.Env):
         (bare, saturated, damaged). ``None`` or all terms off: the spec's model, bit for bit.
         Turbulence is reseeded from :attr:`np_random` at every :meth:`reset` (so
         ``reset(seed=...)`` repeats it); before the first reset it uses its own ``seed``.
+        Euler attitude only.
+    attitude : {"euler", "quaternion"}
+        State of the vehicle (keyword-only). ``"euler"`` (default): the spec's 12-state model,
+        unchanged. ``"quaternion"``: the 13-state :class:`~quadsim.QuaternionQuadrotor`
+        equations (:mod:`quadsim._quat_kernels`) on every path (bare, saturated, rotor
+        actions, damage, believed damage), with no gimbal lock: only a non-finite state
+        terminates. Not with ``aero`` (``ValueError``).
     reward_fn : callable, optional
         ``reward_fn(obs, action, next_obs, info) -> float``.
     render_mode : {"rgb_array", "human"}, optional
@@ -223,11 +239,12 @@ class NonlinearQuadrotorEnv(gym.Env):
         params: QuadrotorParameters | None = None,
         airframe: str | None = None,
         aero: AeroOptions | None = None,
+        attitude: str = "euler",
         reward_fn: RewardFunction | None = None,
         render_mode: str | None = None,
     ) -> None:
-        x0 = as_finite_vector(initial_state, "initial_state", STATE_SIZE)
-        _check_not_gimbal_locked(x0, "initial_state")
+        quaternion = check_choice(attitude, "attitude", ("euler", "quaternion")) == "quaternion"
+        x0 = _check_initial_state(initial_state, "initial_state", quaternion)
         if isinstance(number_time_steps, bool) or not isinstance(
             number_time_steps, int | np.integer
         ):
@@ -289,6 +306,13 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._reward_fn = reward_fn
         self._path = RotorPath(self._n_rotors, damage_event_callback)
         self._aero = active_aero(aero)
+        if quaternion and self._aero is not None:
+            raise ValueError(
+                "aero needs attitude='euler' (the quaternion model has no aerodynamic terms); "
+                "got attitude='quaternion'"
+            )
+        self._quaternion = quaternion
+        self._path.quaternion = quaternion
         self._ext = np.zeros(EXTERNAL_SIZE)
         self._turbulence = None
         if self._aero is not None:
@@ -303,7 +327,8 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._belief_unmix: tuple[bytes, np.ndarray] | None = None
         self._action_size = CONTROL_SIZE if mode is ActionMode.VIRTUAL else self._n_rotors
 
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (STATE_SIZE,), np.float64)
+        size = QUATERNION_STATE_SIZE if quaternion else STATE_SIZE
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float64)
         if mode is ActionMode.VIRTUAL:
             t_max = params.torque_max
             low = np.array([params.thrust_min, -t_max, -t_max, -t_max])
@@ -313,12 +338,12 @@ class NonlinearQuadrotorEnv(gym.Env):
             high = np.full(self._n_rotors, self._w2_max)
         self.action_space = gym.spaces.Box(low, high, dtype=np.float64)
 
-        self._work = np.empty((5, STATE_SIZE))
+        self._work = np.empty((5, size))
         self._u_work = np.empty(CONTROL_SIZE)
         self._virtual = mode is ActionMode.VIRTUAL
         self._w2_cmd = np.empty(self._n_rotors)
         self._w2_sat = np.empty(self._n_rotors)
-        self._states = np.empty((self._n_steps + 1, STATE_SIZE))
+        self._states = np.empty((self._n_steps + 1, size))
         self._controls = np.empty((self._n_steps, CONTROL_SIZE))
         self._mu_log = np.empty((self._n_steps + 1, self._n_rotors))
         self._figure = None
@@ -368,8 +393,8 @@ class NonlinearQuadrotorEnv(gym.Env):
             Seeds :attr:`np_random` (the bare env draws nothing; task envs do).
         options : dict, optional
             ``"damage_profile"``: a :class:`~quadsim.damage.DamageProfile` for this episode
-            (``None`` for none); ``"initial_state"``: a 12-element start state for this
-            episode. Other keys are refused.
+            (``None`` for none); ``"initial_state"``: a start state for this episode (12
+            entries, or 13 with ``attitude="quaternion"``). Other keys are refused.
 
         Raises
         ------
@@ -384,8 +409,9 @@ class NonlinearQuadrotorEnv(gym.Env):
             )
         x0 = self._x0
         if "initial_state" in options:
-            x0 = as_finite_vector(options["initial_state"], "options['initial_state']", STATE_SIZE)
-            _check_not_gimbal_locked(x0, "options['initial_state']")
+            x0 = _check_initial_state(
+                options["initial_state"], "options['initial_state']", self._quaternion
+            )
         profile = self._profile
         if "damage_profile" in options:
             profile = options["damage_profile"]
@@ -457,7 +483,12 @@ class NonlinearQuadrotorEnv(gym.Env):
         x_prev = self._states[k]
         out = self._states[k + 1]
         if self._virtual and not saturated and path.healthy and believed_healthy and not cuts:
-            if self._aero is None:
+            if self._quaternion:
+                status = _quat_kernels.quat_step_into(
+                    self._states, self._controls, k, command, self._dt, self._param_array,
+                    self._method_id, self._work,
+                )  # fmt: skip
+            elif self._aero is None:
                 status = _kernels.step_into(
                     self._states, self._controls, k, command, self._dt, self._param_array,
                     self._method_id, self._work,
@@ -563,18 +594,23 @@ class NonlinearQuadrotorEnv(gym.Env):
         return self._mode.value
 
     @property
+    def attitude(self) -> str:
+        """The attitude state: ``"euler"`` (12 states) or ``"quaternion"`` (13 states)."""
+        return "quaternion" if self._quaternion else "euler"
+
+    @property
     def omega_bounds(self) -> tuple[float, float]:
         """``(omega_min, omega_max)``, rad/s."""
         return self._omega_bounds
 
     @property
     def state(self) -> np.ndarray:
-        """Current state, (12,) copy."""
+        """Current state, (12,) copy ((13,) with ``attitude="quaternion"``)."""
         return self._states[self._k].copy()
 
     @property
     def state_history(self) -> np.ndarray:
-        """States of this episode, (step_count + 1, 12) copy."""
+        """States of this episode, (step_count + 1, 12) copy (13 columns for quaternions)."""
         return self._states[: self._k + 1].copy()
 
     @property
@@ -605,8 +641,11 @@ class NonlinearQuadrotorEnv(gym.Env):
             return None
         from quadsim.envs.rendering import draw_vehicle_frame
 
+        state = self._states[self._k]
+        if self._quaternion:
+            state = quaternion_state_to_euler_state(state)
         frame, self._figure = draw_vehicle_frame(
-            self._states[self._k], self._allocator, self._mu_log[self._k], self.time,
+            state, self._allocator, self._mu_log[self._k], self.time,
             figure=self._figure, show=self.render_mode == "human",
         )  # fmt: skip
         return frame if self.render_mode == "rgb_array" else None
@@ -648,6 +687,24 @@ def _check_belief(
             )
         return ("profile", profile)
     return ("delay", check_nonnegative(delay, "detection_delay"))
+
+
+def _check_initial_state(value: Any, name: str, quaternion: bool) -> np.ndarray:
+    """Return a start state: 12 finite entries off the gimbal lock, or 13 with a unit quaternion."""
+    if not quaternion:
+        x0 = as_finite_vector(value, name, STATE_SIZE)
+        _check_not_gimbal_locked(x0, name)
+        return x0
+    x0 = as_finite_vector(value, name, QUATERNION_STATE_SIZE)
+    quat = x0[6:10]
+    norm = float(np.sqrt(np.sum(quat * quat)))
+    if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+        raise ValueError(
+            f"{name}: the quaternion [q_w, q_x, q_y, q_z] = {quat.tolist()!r} must have unit norm "
+            f"(within {QUATERNION_NORM_TOLERANCE}), got norm {norm!r}"
+        )
+    x0[6:10] = quat / norm
+    return x0
 
 
 def _check_not_gimbal_locked(x0: np.ndarray, name: str) -> None:
