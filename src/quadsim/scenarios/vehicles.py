@@ -19,6 +19,7 @@ vehicle            what it is
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from quadsim.aero import AeroOptions, RotationalDamping
@@ -87,10 +88,15 @@ def lee_vehicle() -> Vehicle:
     """Return Lee, Leok and McClamroch's vehicle, the wrench applied as commanded."""
     params = QuadrotorParameters(
         m=4.34, Jx=0.0820, Jy=0.0845, Jz=0.1377, arm_length=0.315,
-        kdx=0.0, kdy=0.0, kdz=0.0, thrust_max=4.0 * 4.34 * 9.81, torque_max=20.0,
+        kdx=0.0, kdy=0.0, kdz=0.0, thrust_max=2.0 * 4.34 * 9.81, torque_max=20.0,
     )  # fmt: skip
     allocator = XConfigAllocator(k_T=1e-5, k_M=8.004e-9, arm_length=0.315)
-    return Vehicle("lee", params, allocator, 3000.0, None, AeroOptions(), ideal_wrench=True)
+    # The paper applies the commanded wrench (no rotor limits). The rotor limit here only sets
+    # the torque authority that the cascade and INDI gains are scaled to: that of a vehicle
+    # with a thrust-to-weight ratio of 2, like the spec's (four rotors at omega_max give
+    # thrust_max).
+    omega_max = math.sqrt(params.thrust_max / (4.0 * allocator.k_T))
+    return Vehicle("lee", params, allocator, omega_max, None, AeroOptions(), ideal_wrench=True)
 
 
 VEHICLES = {"spec": spec_vehicle, "mueller": mueller_vehicle, "lee": lee_vehicle}
