@@ -24,6 +24,8 @@ each stage, outside the vectorised loop, only where a gust is set.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
@@ -44,18 +46,38 @@ from quadsim._batch_kernels import (
     _in_range,
     _store_derivs,
 )
-from quadsim._kernels import METHOD_RK4, sincos, sincos_reduced
+from quadsim._kernels import METHOD_RK4, STATUS_OK, sincos, sincos_reduced
 from quadsim.aero import aero_wrench_gust
 from quadsim.dynamics.euler6dof import body_to_earth_entries, euler6dof_rhs_trig
+from quadsim.rotors import (
+    motor_decayed_speed,
+    motor_rate_at,
+    motor_rate_of_speed,
+    motor_speed_at,
+    rotor_reaction_torque,
+)
 from quadsim.wind import gust_1cosine
 
-__all__ = ["advance_batch_aero", "advance_batch_aero_serial"]
+__all__ = [
+    "advance_batch_aero",
+    "advance_batch_aero_serial",
+    "advance_batch_lag",
+    "advance_batch_lag_serial",
+    "lag_rows",
+]
 
 # Rows after those of quadsim._batch_kernels (0 .. 73): time of each lane at the start of the
 # step, s, and the gust shape at the current stage.
 _TIME = 74
 _GUST = 75
 _ROWS = 76
+# With a motor lag, after those: the state at the start of a substep, the net rotor speed
+# sum(s_i Omega_i) and its rate at the current stage, then 3 * n_rotors rows of rotor speeds at
+# the start of the step, held commands and speeds at the end of the step (rad/s).
+_XA = 76
+_NET = 88
+_NET_RATE = 89
+_ROTORS = 90
 
 _JIT = {"error_model": "numpy", "cache": True, "nogil": True}
 
@@ -97,18 +119,39 @@ def _aero_rhs_lane(buf, src, j, s_phi, c_phi, s_theta, c_theta, s_psi, c_psi, at
 
 
 @njit(inline="always")
-def _gust_row(buf, at, offset, shifted):
-    """Write the gust shape at each lane's stage time (``t + offset`` if ``shifted``)."""
+def _gust_row(buf, at, first, second, n_add):
+    """Write the gust shape at each lane's stage time (the single kernels' expressions).
+
+    The time is ``t``, ``t + first`` or ``(t + first) + second`` for ``n_add`` = 0, 1, 2.
+    """
     c = CHUNK
     if at[25] != 0.0 and at[19] != 0.0:
         for j in range(c):
             t = buf[_TIME * c + j]
-            if shifted:
-                t = t + offset
+            if n_add > 0:
+                t = t + first
+            if n_add > 1:
+                t = t + second
             buf[_GUST * c + j] = gust_1cosine(t, at[20], at[21])
     else:
         for j in range(c):
             buf[_GUST * c + j] = 0.0
+
+
+@njit(inline="always")
+def _lag_rhs_lane(buf, src, j, s_phi, c_phi, s_theta, c_theta, s_psi, c_psi, at, et, inertia):
+    """:func:`_aero_rhs_lane` plus the rotor reaction torque: ``lag_rhs_into``'s operations."""
+    c = CHUNK
+    d = _aero_rhs_lane(buf, src, j, s_phi, c_phi, s_theta, c_theta, s_psi, c_psi, at, et)
+    tau_x, tau_y, tau_z = rotor_reaction_torque(
+        buf[(src + 9) * c + j], buf[(src + 10) * c + j], buf[_NET * c + j],
+        buf[_NET_RATE * c + j], inertia,
+    )  # fmt: skip
+    return (
+        d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8],
+        d[9] + tau_x / buf[(_P + 2) * c + j], d[10] + tau_y / buf[(_P + 3) * c + j],
+        d[11] + tau_z / buf[(_P + 4) * c + j],
+    )  # fmt: skip
 
 
 @njit(**_JIT)
@@ -132,6 +175,28 @@ def _derivs(buf, src, at, et):
 
 
 @njit(**_JIT)
+def _lag_derivs(buf, src, at, et, inertia):
+    """:func:`_derivs` with the rotor reaction torque (rows ``_NET``, ``_NET_RATE``) added."""
+    c = CHUNK
+    if _in_range(buf, src + 6, 3):
+        for j in range(c):
+            s_phi, c_phi = sincos_reduced(buf[(src + 6) * c + j])
+            s_theta, c_theta = sincos_reduced(buf[(src + 7) * c + j])
+            s_psi, c_psi = sincos_reduced(buf[(src + 8) * c + j])
+            d = _lag_rhs_lane(buf, src, j, s_phi, c_phi, s_theta, c_theta, s_psi, c_psi, at, et,
+                              inertia)  # fmt: skip
+            _store_derivs(buf, j, d)
+    else:
+        for j in range(c):
+            s_phi, c_phi = sincos(buf[(src + 6) * c + j])
+            s_theta, c_theta = sincos(buf[(src + 7) * c + j])
+            s_psi, c_psi = sincos(buf[(src + 8) * c + j])
+            d = _lag_rhs_lane(buf, src, j, s_phi, c_phi, s_theta, c_theta, s_psi, c_psi, at, et,
+                              inertia)  # fmt: skip
+            _store_derivs(buf, j, d)
+
+
+@njit(**_JIT)
 def _step(buf, dt, method, at, et):
     """Take one step of the chunk into the ``_XN`` rows (RK4 or explicit Euler).
 
@@ -139,7 +204,7 @@ def _step(buf, dt, method, at, et):
     + k4)`` at ``t``, ``t + dt/2``, ``t + dt/2``, ``t + dt``; Euler ``x + dt * f(x, t)``.
     """
     c = CHUNK
-    _gust_row(buf, at, 0.0, False)
+    _gust_row(buf, at, 0.0, 0.0, 0)
     _derivs(buf, _X, at, et)
     if method != METHOD_RK4:
         _axpy_rows(buf, _XN, _X, dt)
@@ -149,14 +214,14 @@ def _step(buf, dt, method, at, et):
         for j in range(c):
             buf[(_ACC + i) * c + j] = buf[(_K + i) * c + j]
     _axpy_rows(buf, _XS, _X, half)
-    _gust_row(buf, at, half, True)
+    _gust_row(buf, at, half, 0.0, 1)
     _derivs(buf, _XS, at, et)
     _axpy_rows(buf, _ACC, _ACC, 2.0)
     _axpy_rows(buf, _XS, _X, half)
     _derivs(buf, _XS, at, et)
     _axpy_rows(buf, _ACC, _ACC, 2.0)
     _axpy_rows(buf, _XS, _X, dt)
-    _gust_row(buf, at, dt, True)
+    _gust_row(buf, at, dt, 0.0, 1)
     _derivs(buf, _XS, at, et)
     sixth = dt / 6.0
     for i in range(_N_STATE):
@@ -252,3 +317,282 @@ def advance_batch_aero_serial(x, u, params, t0, dt, method, n_steps, status, ste
     for chunk in range(n_chunks):
         _run_chunk(x, u, params, t0, dt, method, n_steps, status, steps_done, history, a, ext,
                    chunk * CHUNK, buf, lane_status, lane_steps)  # fmt: skip
+
+
+def lag_rows(n_rotors: int) -> int:
+    """Rows of the chunk buffer of :func:`advance_batch_lag` for ``n_rotors`` rotors."""
+    return _ROTORS + 3 * n_rotors
+
+
+@njit(inline="always")
+def _accumulate(buf, j, s_i, m_0, m_1, m_2, m_3, w, rate):
+    """Add one rotor's speed ``w`` and rate to lane ``j``'s ``Omega_net``, its rate and ``u``."""
+    c = CHUNK
+    buf[_NET * c + j] += s_i * w
+    buf[_NET_RATE * c + j] += s_i * rate
+    w2 = w * w
+    buf[_U * c + j] += m_0 * w2
+    buf[(_U + 1) * c + j] += m_1 * w2
+    buf[(_U + 2) * c + j] += m_2 * w2
+    buf[(_U + 3) * c + j] += m_3 * w2
+
+
+@njit(inline="always")
+def _quad_rotor(buf, j, i, spin, mix, decay, tau, rate_max, sums):
+    """Add rotor ``i`` of four (exponential regime) to lane ``j``'s running sums."""
+    c = CHUNK
+    net, net_rate, u0, u1, u2, u3 = sums
+    cmd = buf[(_ROTORS + 4 + i) * c + j]
+    w = motor_decayed_speed(buf[(_ROTORS + i) * c + j], cmd, decay)
+    rate = motor_rate_of_speed(w, cmd, tau, rate_max)
+    w2 = w * w
+    return (
+        net + spin[i] * w, net_rate + spin[i] * rate, u0 + mix[0, i] * w2, u1 + mix[1, i] * w2,
+        u2 + mix[2, i] * w2, u3 + mix[3, i] * w2,
+    )  # fmt: skip
+
+
+@njit(inline="always")
+def _rotor_stage_quad(buf, mix, spin, decay, tau, rate_max):
+    """:func:`_rotor_stage` for four rotors, none on the ramp: the sums stay in registers."""
+    c = CHUNK
+    for j in range(c):
+        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        sums = _quad_rotor(buf, j, 0, spin, mix, decay, tau, rate_max, sums)
+        sums = _quad_rotor(buf, j, 1, spin, mix, decay, tau, rate_max, sums)
+        sums = _quad_rotor(buf, j, 2, spin, mix, decay, tau, rate_max, sums)
+        sums = _quad_rotor(buf, j, 3, spin, mix, decay, tau, rate_max, sums)
+        buf[_NET * c + j] = sums[0]
+        buf[_NET_RATE * c + j] = sums[1]
+        buf[_U * c + j] = sums[2]
+        buf[(_U + 1) * c + j] = sums[3]
+        buf[(_U + 2) * c + j] = sums[4]
+        buf[(_U + 3) * c + j] = sums[5]
+
+
+@njit(inline="always")
+def _rotor_stage(buf, n_rot, mix, spin, elapsed, decay, tau, rate_max, ramp):
+    """Write ``mix @ Omega(elapsed)**2`` to the ``_U`` rows and ``Omega_net`` and its rate.
+
+    ``rotor_input_into``'s operations lane by lane (rotors summed in their order). Without a
+    lane on the rate-limit ramp the speeds are :func:`motor_decayed_speed` with the chunk's
+    ``decay = exp(-elapsed / tau)``, which vectorises; else :func:`motor_speed_at` itself.
+    """
+    c = CHUNK
+    w0 = _ROTORS
+    wc = _ROTORS + n_rot
+    if n_rot == 4 and not ramp:
+        _rotor_stage_quad(buf, mix, spin, decay, tau, rate_max)
+        return
+    for k in range(_N_CONTROL):
+        for j in range(c):
+            buf[(_U + k) * c + j] = 0.0
+    for j in range(c):
+        buf[_NET * c + j] = 0.0
+        buf[_NET_RATE * c + j] = 0.0
+    for i in range(n_rot):
+        s_i = spin[i]
+        m_0 = mix[0, i]
+        m_1 = mix[1, i]
+        m_2 = mix[2, i]
+        m_3 = mix[3, i]
+        if ramp:
+            for j in range(c):
+                start = buf[(w0 + i) * c + j]
+                cmd = buf[(wc + i) * c + j]
+                w = motor_speed_at(start, cmd, elapsed, tau, rate_max)
+                rate = motor_rate_at(start, cmd, elapsed, tau, rate_max)
+                _accumulate(buf, j, s_i, m_0, m_1, m_2, m_3, w, rate)
+        else:
+            for j in range(c):
+                cmd = buf[(wc + i) * c + j]
+                w = motor_decayed_speed(buf[(w0 + i) * c + j], cmd, decay)
+                rate = motor_rate_of_speed(w, cmd, tau, rate_max)
+                _accumulate(buf, j, s_i, m_0, m_1, m_2, m_3, w, rate)
+
+
+@njit(inline="always")
+def _lag_stage(buf, src, n_rot, mix, spin, s_elapsed, decay, lag, ramp, at, et, first, second,
+               n_add):  # fmt: skip
+    """Rotor inputs, gust and derivatives of one stage (state rows at ``src``)."""
+    _rotor_stage(buf, n_rot, mix, spin, s_elapsed, decay, lag[0], lag[1], ramp)
+    _gust_row(buf, at, first, second, n_add)
+    _lag_derivs(buf, src, at, et, lag[2])
+
+
+@njit(**_JIT)
+def _lag_step(buf, dt, method, n_rot, mix, spin, lag, at, et):
+    """One step of the chunk with motor lag into the ``_XN`` rows, rotor speeds into ``WN``.
+
+    The operations of ``_rotor_kernels.lag_step_into``: ``lag[3]`` airframe substeps of
+    ``h = dt / lag[3]``, stage ``elapsed`` times ``s0``, ``s0 + h/2``, ``s0 + h/2``, ``s0 + h``
+    and times ``t + s0``, ``(t + s0) + h/2``, ``(t + s0) + h``; the end speeds in closed form.
+    """
+    c = CHUNK
+    tau = lag[0]
+    rate_max = lag[1]
+    knee = tau * rate_max
+    w0 = _ROTORS
+    wc = _ROTORS + n_rot
+    wn = _ROTORS + 2 * n_rot
+    n_ramp = 0
+    for j in range(n_rot * c):
+        n_ramp += not abs(buf[wc * c + j] - buf[w0 * c + j]) <= knee
+    ramp = n_ramp > 0
+    n_sub = int(lag[3])
+    h = dt / n_sub
+    half = 0.5 * h
+    sixth = h / 6.0
+    for i in range(_N_STATE):
+        for j in range(c):
+            buf[(_XN + i) * c + j] = buf[(_X + i) * c + j]
+    for sub in range(n_sub):
+        s0 = sub * h
+        for i in range(_N_STATE):
+            for j in range(c):
+                buf[(_XA + i) * c + j] = buf[(_XN + i) * c + j]
+        _lag_stage(buf, _XA, n_rot, mix, spin, s0, math.exp(-s0 / tau), lag, ramp, at, et,
+                   s0, 0.0, 1)  # fmt: skip
+        if method != METHOD_RK4:
+            _axpy_rows(buf, _XN, _XA, h)
+            continue
+        for i in range(_N_STATE):
+            for j in range(c):
+                buf[(_ACC + i) * c + j] = buf[(_K + i) * c + j]
+        mid = s0 + half
+        decay_mid = math.exp(-mid / tau)
+        _axpy_rows(buf, _XS, _XA, half)
+        _lag_stage(buf, _XS, n_rot, mix, spin, mid, decay_mid, lag, ramp, at, et, s0, half, 2)
+        _axpy_rows(buf, _ACC, _ACC, 2.0)
+        _axpy_rows(buf, _XS, _XA, half)
+        _lag_stage(buf, _XS, n_rot, mix, spin, mid, decay_mid, lag, ramp, at, et, s0, half, 2)
+        _axpy_rows(buf, _ACC, _ACC, 2.0)
+        _axpy_rows(buf, _XS, _XA, h)
+        end = s0 + h
+        _lag_stage(buf, _XS, n_rot, mix, spin, end, math.exp(-end / tau), lag, ramp, at, et,
+                   s0, h, 2)  # fmt: skip
+        for i in range(_N_STATE):
+            for j in range(c):
+                acc = buf[(_ACC + i) * c + j] + buf[(_K + i) * c + j]
+                buf[(_XN + i) * c + j] = buf[(_XA + i) * c + j] + sixth * acc
+    decay_end = math.exp(-dt / tau)
+    for i in range(n_rot):
+        for j in range(c):
+            start = buf[(w0 + i) * c + j]
+            cmd = buf[(wc + i) * c + j]
+            if ramp:
+                buf[(wn + i) * c + j] = motor_speed_at(start, cmd, dt, tau, rate_max)
+            else:
+                buf[(wn + i) * c + j] = motor_decayed_speed(start, cmd, decay_end)
+
+
+@njit(**_JIT)
+def _run_lag_chunk(x, w, u, params, t0, dt, method, n_steps, status, steps_done, history, a,
+                   ext, mix, spin, lag, base, buf, lane_status, lane_steps):  # fmt: skip
+    """:func:`_run_chunk` with motor lag: rotor speeds ``w`` (N, n) and commands ``u``."""
+    at = (
+        a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13],
+        a[14], a[15], a[16], a[17], a[18], a[19], a[20], a[21], a[22], a[23], a[24], a[25],
+    )  # fmt: skip
+    et = (ext[0], ext[1], ext[2], ext[3], ext[4], ext[5], ext[6], ext[7], ext[8])
+    c = CHUNK
+    n_rot = w.shape[1]
+    w0 = _ROTORS
+    wc = _ROTORS + n_rot
+    wn = _ROTORS + 2 * n_rot
+    n = min(c, x.shape[0] - base)
+    per_vehicle_params = params.shape[0] > 1
+    per_step_u = u.shape[0] > 1
+    for j in range(c):
+        src = base + (j if j < n else 0)
+        for i in range(_N_STATE):
+            buf[(_X + i) * c + j] = x[src, i]
+        for i in range(n_rot):
+            buf[(w0 + i) * c + j] = w[src, i]
+        prow = src if per_vehicle_params else 0
+        for i in range(_N_PARAM):
+            buf[(_P + i) * c + j] = params[prow, i]
+        lane_status[j] = status[src]
+        lane_steps[j] = steps_done[src]
+    record = history.shape[0] > 0
+    if record:
+        for j in range(n):
+            for i in range(_N_STATE):
+                history[0, base + j, i] = buf[(_X + i) * c + j]
+    for step in range(n_steps):
+        if step == 0 or per_step_u:
+            for j in range(c):
+                src = base + (j if j < n else 0)
+                for i in range(n_rot):
+                    buf[(wc + i) * c + j] = u[step if per_step_u else 0, src, i]
+        for j in range(c):
+            buf[_TIME * c + j] = t0 + lane_steps[j] * dt
+        _lag_step(buf, dt, method, n_rot, mix, spin, lag, at, et)
+        _commit(buf, lane_status, lane_steps)
+        # A lane still OK after the commit took the step (a frozen one never returns to OK).
+        for i in range(n_rot):
+            for j in range(c):
+                if lane_status[j] == STATUS_OK:
+                    buf[(w0 + i) * c + j] = buf[(wn + i) * c + j]
+        if record:
+            for j in range(n):
+                for i in range(_N_STATE):
+                    history[step + 1, base + j, i] = buf[(_X + i) * c + j]
+    for j in range(n):
+        for i in range(_N_STATE):
+            x[base + j, i] = buf[(_X + i) * c + j]
+        for i in range(n_rot):
+            w[base + j, i] = buf[(w0 + i) * c + j]
+        status[base + j] = lane_status[j]
+        steps_done[base + j] = lane_steps[j]
+
+
+@njit(**_JIT, parallel=True)
+def advance_batch_lag(x, w, u, params, t0, dt, method, n_steps, status, steps_done, history, a,
+                      ext, mix, spin, lag):  # fmt: skip
+    """Advance every vehicle ``n_steps`` steps of the extended model with motor lag, threaded.
+
+    Each vehicle equals :class:`quadsim.ExtendedQuadrotor` with ``motor=MotorLag(...)`` and
+    ``command="omega"`` bit for bit.
+
+    Parameters
+    ----------
+    x, params, t0, dt, method, n_steps, status, steps_done, history, a, ext
+        As for :func:`advance_batch_aero`.
+    w : numpy.ndarray
+        Rotor speeds, rad/s, float64 (N, n_rotors), C-contiguous; overwritten with the final
+        speeds (a frozen vehicle keeps its last good ones).
+    u : numpy.ndarray
+        Rotor speed commands, rad/s, already clipped to the motor's limits, (1 or n_steps, N,
+        n_rotors), held over each step.
+    mix : numpy.ndarray
+        The allocator's (4, n_rotors) matrix from speeds squared to ``[T, tau]``.
+    spin : numpy.ndarray
+        (n_rotors,) +1 CCW / -1 CW seen from above.
+    lag : numpy.ndarray
+        ``[tau (s), rate_max (rad/s^2), rotor_inertia (kg*m^2), substeps]``
+        (:data:`quadsim._rotor_kernels.LAG_SIZE`).
+    """
+    n_chunks = (x.shape[0] + CHUNK - 1) // CHUNK
+    rows = _ROTORS + 3 * w.shape[1]
+    for chunk in prange(n_chunks):
+        buf = np.empty(rows * CHUNK)
+        lane_status = np.empty(CHUNK, dtype=np.int64)
+        lane_steps = np.empty(CHUNK, dtype=np.int64)
+        _run_lag_chunk(x, w, u, params, t0, dt, method, n_steps, status, steps_done, history, a,
+                       ext, mix, spin, lag, chunk * CHUNK, buf, lane_status,
+                       lane_steps)  # fmt: skip
+
+
+@njit(**_JIT)
+def advance_batch_lag_serial(x, w, u, params, t0, dt, method, n_steps, status, steps_done,
+                             history, a, ext, mix, spin, lag):  # fmt: skip
+    """:func:`advance_batch_lag` on the calling thread (small batches: no thread start-up)."""
+    n_chunks = (x.shape[0] + CHUNK - 1) // CHUNK
+    buf = np.empty((_ROTORS + 3 * w.shape[1]) * CHUNK)
+    lane_status = np.empty(CHUNK, dtype=np.int64)
+    lane_steps = np.empty(CHUNK, dtype=np.int64)
+    for chunk in range(n_chunks):
+        _run_lag_chunk(x, w, u, params, t0, dt, method, n_steps, status, steps_done, history, a,
+                       ext, mix, spin, lag, chunk * CHUNK, buf, lane_status,
+                       lane_steps)  # fmt: skip

@@ -8,6 +8,7 @@ bit with the single-vehicle kernel (see ``docs/batch.md``).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from enum import IntEnum
 from typing import Any
@@ -25,12 +26,14 @@ from quadsim._validation import (
 )
 from quadsim.aero import EXTERNAL_SIZE, AeroOptions, active_aero
 from quadsim.airframes import resolve_airframe, rotor_defaults
+from quadsim.allocation import XConfigAllocator
 from quadsim.damage.profile import DamageProfile
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
 from quadsim.fleet import Fleet
 from quadsim.frames import check_allocator
 from quadsim.integrators import Integrator
 from quadsim.params import QuadrotorParameters
+from quadsim.rotors import MotorLag
 from quadsim.saturation import STRATEGY_IDS, check_strategy
 from quadsim.state import CONTROL_SIZE, STATE_INDEX, STATE_SIZE
 
@@ -144,10 +147,12 @@ class BatchQuadrotor:
         (:func:`quadsim.airframes.rotor_defaults`).
     t0 : float
         Time of the initial states, s (keyword-only).
-    command : {"virtual", "rotor"}
+    command : {"virtual", "rotor", "omega"}
         What a control row means (keyword-only): ``[T, tau_x, tau_y, tau_z]`` (default) or
         rotor speeds squared ``[w_1^2, .., w_n^2]`` in (rad/s)^2, in the allocator's rotor
-        order (PX4 Quad-X, n = 4, for the default).
+        order (PX4 Quad-X, n = 4, for the default); ``"omega"`` (only and always with
+        ``motor``): rotor speed commands ``[w_1, .., w_n]``, rad/s, clipped to the motor's
+        limits and held over each step.
     damage_profile : DamageProfile or sequence of (DamageProfile or None), optional
         Rotor damage for every vehicle, or one profile per vehicle (keyword-only). Events take
         effect at exactly their time, as in :class:`~quadsim.NonlinearQuadrotorEnv`.
@@ -170,6 +175,21 @@ class BatchQuadrotor:
         :mod:`quadsim._batch_aero_kernels`). Not with turbulence or the rotor path
         (``command="rotor"``, damage, saturation): those raise ``ValueError``; no motor lag in
         the batch. ``None`` or every term off: the spec's kernel, unchanged.
+    motor : MotorLag, optional
+        First-order motor lag for every vehicle (keyword-only): the rotor speeds become state
+        (:attr:`rotor_speeds`) and follow their commands exactly over each step, as in
+        :class:`~quadsim.model_extended.ExtendedQuadrotor` (``motor=..., command="omega"``),
+        which each vehicle equals bit for bit (the SIMD kernel
+        :func:`quadsim._batch_aero_kernels.advance_batch_lag`); composes with ``aero``. Needs
+        ``command="omega"`` and the bare path (no damage, no saturation); the allocator must be
+        an :class:`~quadsim.XConfigAllocator` (it gives ``k_T`` and the spin directions).
+    rotor_inertia : float
+        Inertia of one rotor about its axis, kg*m^2 (>= 0, keyword-only; needs ``motor``): the
+        gyroscopic and rotor-acceleration torques. Default 0.
+    rotor_speed0 : array_like, optional
+        Rotor speeds at ``t0``, rad/s, (n_rotors,) or (N, n_rotors), inside the motor's limits
+        (keyword-only; needs ``motor``); default each vehicle's hover speed
+        ``sqrt(m g / (n k_T))`` clipped to the limits.
     damage_event_callback : callable, optional
         ``f(event, state)`` once per fired event (keyword-only).
 
@@ -220,6 +240,9 @@ class BatchQuadrotor:
         omega_max: float | None = None,
         airframe: str | None = None,
         aero: AeroOptions | None = None,
+        motor: MotorLag | None = None,
+        rotor_inertia: float = 0.0,
+        rotor_speed0: Any = None,
         damage_event_callback: Callable[[Any, Any], None] | None = None,
     ) -> None:
         n = check_nonnegative_int(n_vehicles, "n_vehicles")
@@ -241,10 +264,18 @@ class BatchQuadrotor:
         self._status = np.zeros(n, dtype=np.int8)
         self._steps_done = np.zeros(n, dtype=np.int64)
         self._k = 0
-        self._command = check_choice(command, "command", ("virtual", "rotor"))
+        self._command = check_choice(command, "command", ("virtual", "rotor", "omega"))
         self._profiles = _profile_list(damage_profile, n)
         self._fleet: Fleet | None = None
         self._aero = active_aero(aero)
+        self._motor = None
+        if motor is not None or command == "omega":
+            bare = damage_profile is None and saturation is None
+            self._setup_motor(motor, bare, allocator, frame, rotor_inertia, rotor_speed0)
+            if self._aero is None:
+                self._aero = AeroOptions()
+        elif rotor_inertia != 0.0 or rotor_speed0 is not None:
+            raise ValueError("rotor_inertia and rotor_speed0 need motor=MotorLag(...)")
         if self._aero is not None:
             if self._aero.turbulence is not None:
                 raise ValueError(
@@ -264,7 +295,8 @@ class BatchQuadrotor:
                 f"saturation={strategy.value!r} needs command='virtual' (rotor commands are "
                 "clipped element-wise); got command='rotor'"
             )
-        self._control_size = CONTROL_SIZE
+        if self._motor is None:
+            self._control_size = CONTROL_SIZE
         if command == "rotor" or damage_profile is not None or strategy is not None:
             self._fleet = self._make_fleet(
                 allocator, omega_min, omega_max, damage_event_callback, frame
@@ -274,6 +306,70 @@ class BatchQuadrotor:
             if command == "rotor":
                 self._control_size = self._fleet.n_rotors
             self._rearm()
+
+    def _setup_motor(
+        self,
+        motor: Any,
+        bare: bool,
+        allocator: Any,
+        frame: Any,
+        rotor_inertia: Any,
+        rotor_speed0: Any,
+    ) -> None:
+        if not isinstance(motor, MotorLag):
+            raise TypeError(
+                "command='omega' needs motor=MotorLag(...); got motor of type "
+                f"{type(motor).__name__}"
+            )
+        if self._command != "omega":
+            raise ValueError(
+                f"motor needs command='omega' (rotor speed commands, rad/s); got "
+                f"command={self._command!r}"
+            )
+        if not bare:
+            raise ValueError(
+                "motor needs the bare path of BatchQuadrotor (no damage_profile, no saturation)"
+            )
+        shared = self._params if isinstance(self._params, QuadrotorParameters) else None
+        vehicles = [shared] * self._n if shared is not None else list(self._params)
+        if allocator is None:
+            if len({p.arm_length for p in vehicles}) > 1:
+                raise ValueError(
+                    "allocator: per-vehicle parameters with different arm lengths need an "
+                    "explicit allocator (the batch shares one mixer)"
+                )
+            allocator = rotor_defaults(vehicles[0], frame)[0]
+        elif not isinstance(allocator, XConfigAllocator):
+            raise TypeError(
+                f"allocator must be an XConfigAllocator with motor, got {type(allocator).__name__}"
+            )
+        n_rotors = allocator.n_rotors
+        inertia = check_nonnegative(rotor_inertia, "rotor_inertia")
+        substeps = max(1, math.ceil(self._dt / motor.tau - 1e-9))
+        self._motor = motor
+        self._lag = np.array([motor.tau, motor.rate_max, inertia, substeps])
+        self._mix = np.ascontiguousarray(allocator.matrix)
+        self._spin = np.ascontiguousarray(allocator.rotor_spin, dtype=np.float64)
+        if rotor_speed0 is None:
+            hover = [math.sqrt(p.hover_thrust / (n_rotors * allocator.k_T)) for p in vehicles]
+            w0 = np.array([[min(max(h, motor.omega_min), motor.omega_max)] * n_rotors
+                           for h in hover])  # fmt: skip
+        else:
+            arr = as_real_array(rotor_speed0, "rotor_speed0", n_rotors)
+            if arr.shape not in ((n_rotors,), (self._n, n_rotors)):
+                raise ValueError(
+                    f"rotor_speed0 must have shape ({n_rotors},) or ({self._n}, {n_rotors}), "
+                    f"got shape {arr.shape}"
+                )
+            w0 = np.array(np.broadcast_to(arr, (self._n, n_rotors)), dtype=np.float64)
+            if not ((w0 >= motor.omega_min) & (w0 <= motor.omega_max)).all():
+                raise ValueError(
+                    f"rotor_speed0 must be finite and lie in [omega_min, omega_max] = "
+                    f"[{motor.omega_min!r}, {motor.omega_max!r}] rad/s"
+                )
+        self._w0 = np.ascontiguousarray(w0)
+        self._w = self._w0.copy()
+        self._control_size = n_rotors
 
     def _make_fleet(
         self, allocator: Any, omega_min: Any, omega_max: Any, callback: Any, frame: Any
@@ -369,6 +465,20 @@ class BatchQuadrotor:
             self._advance_rotors(u3, n_steps, history)
             return
         threaded = self._n > _batch_kernels.CHUNK and self._n * n_steps >= _PARALLEL_MIN_WORK
+        if self._motor is not None:
+            lag_kernel = (
+                _batch_aero_kernels.advance_batch_lag
+                if threaded
+                else _batch_aero_kernels.advance_batch_lag_serial
+            )
+            commands = np.clip(u3, self._motor.omega_min, self._motor.omega_max)
+            lag_kernel(
+                self._x, self._w, commands, self._param_table, self._t0, self._dt,
+                self._method_id, n_steps, self._status, self._steps_done, history,
+                self._aero_array, self._ext, self._mix, self._spin, self._lag,
+            )  # fmt: skip
+            self._k += n_steps
+            return
         if self._aero is not None:
             aero_kernel = (
                 _batch_aero_kernels.advance_batch_aero
@@ -474,6 +584,8 @@ class BatchQuadrotor:
         if x0 is not None:
             self._x0 = self._check_states(x0, "x0")
         self._x[...] = self._x0
+        if self._motor is not None:
+            self._w[...] = self._w0
         self._status[...] = VehicleStatus.OK
         self._steps_done[...] = 0
         self._k = 0
@@ -499,6 +611,24 @@ class BatchQuadrotor:
         ``t0 + steps_completed * dt``.
         """
         return self._steps_done.copy()
+
+    @property
+    def motor(self) -> MotorLag | None:
+        """The motor lag, or ``None`` (no rotor speeds as state)."""
+        return self._motor
+
+    @property
+    def rotor_speeds(self) -> np.ndarray:
+        """Current rotor speeds, rad/s, (N, n_rotors) copy (with ``motor``).
+
+        Raises
+        ------
+        AttributeError
+            Without a motor.
+        """
+        if self._motor is None:
+            raise AttributeError("rotor_speeds exists only with motor=MotorLag(...)")
+        return self._w.copy()
 
     @property
     def n_vehicles(self) -> int:

@@ -46,7 +46,9 @@ from quadsim._validation import (
 __all__ = [
     "BatterySag",
     "MotorLag",
+    "motor_decayed_speed",
     "motor_rate_at",
+    "motor_rate_of_speed",
     "motor_speed_at",
     "rotor_reaction_torque",
 ]
@@ -63,7 +65,7 @@ def motor_speed_at(omega0, omega_cmd, elapsed, tau, rate_max):
     error = omega_cmd - omega0
     knee = tau * rate_max
     if abs(error) <= knee:
-        return omega_cmd - error * math.exp(-elapsed / tau)
+        return motor_decayed_speed(omega0, omega_cmd, math.exp(-elapsed / tau))
     direction = 1.0 if error > 0.0 else -1.0
     ramp_time = (abs(error) - knee) / rate_max
     if elapsed <= ramp_time:
@@ -75,6 +77,23 @@ def motor_speed_at(omega0, omega_cmd, elapsed, tau, rate_max):
 def motor_rate_at(omega0, omega_cmd, elapsed, tau, rate_max):
     """``dOmega/dt`` (rad/s^2) of :func:`motor_speed_at` at the same arguments."""
     omega = motor_speed_at(omega0, omega_cmd, elapsed, tau, rate_max)
+    return motor_rate_of_speed(omega, omega_cmd, tau, rate_max)
+
+
+@register_jitable
+def motor_decayed_speed(omega0, omega_cmd, decay):
+    """Speed (rad/s) of the exponential regime of :func:`motor_speed_at`.
+
+    ``omega_cmd - (omega_cmd - omega0) * decay`` with ``decay = exp(-elapsed / tau)``; valid
+    while ``|omega_cmd - omega0| <= tau * rate_max`` (no ramp). The batch kernel passes one
+    ``decay`` for all its vehicles.
+    """
+    return omega_cmd - (omega_cmd - omega0) * decay
+
+
+@register_jitable
+def motor_rate_of_speed(omega, omega_cmd, tau, rate_max):
+    """``dOmega/dt = sat((omega_cmd - omega) / tau, +-rate_max)`` (rad/s^2) at speed ``omega``."""
     rate = (omega_cmd - omega) / tau
     return min(max(rate, -rate_max), rate_max)
 

@@ -15,6 +15,7 @@ from quadsim import (
 from quadsim.aero import AeroOptions, GroundEffect, QuadraticDrag, RotationalDamping, RotorDrag
 from quadsim.model_extended import ExtendedQuadrotor
 from quadsim.params import QuadrotorParameters
+from quadsim.rotors import MotorLag
 from quadsim.wind import ConstantWind, DrydenTurbulence, Gust1Cosine
 
 HOVER = QuadrotorParameters().hover_thrust
@@ -153,6 +154,69 @@ def test_batch_aero_simd_chunks_are_the_extended_model_bit_for_bit(integrator):
             history[done:, v], np.broadcast_to(history[done, v], (steps + 1 - done, 12))
         )
     assert locked == 1
+
+
+@pytest.mark.parametrize(
+    ("motor", "integrator"),
+    [
+        (MotorLag(tau=0.03, omega_min=50.0, omega_max=900.0), "rk4"),
+        (MotorLag(tau=0.004, omega_min=50.0, omega_max=900.0, rate_max=2e4), "rk4"),
+        (MotorLag(tau=0.004, omega_min=50.0, omega_max=900.0, rate_max=2e4), "euler"),
+    ],
+)
+def test_batch_motor_lag_is_the_extended_model_per_vehicle_bit_for_bit(motor, integrator):
+    # tau = 4 ms < dt: three airframe substeps; the rate limit puts some rotors on the ramp.
+    # 130 vehicles, threaded (130 * 130 >= 16384), per-step commands, some outside the limits.
+    n, steps = 130, 130
+    rng = np.random.default_rng(5)
+    x0 = np.tile(X0, (n, 1)) + rng.normal(0, 0.05, (n, 12))
+    hover = np.sqrt(HOVER / (4 * XConfigAllocator(0.25).k_T))
+    w0 = np.clip(hover + rng.normal(0, 20, (n, 4)), 50.0, 900.0)
+    cmd = hover + rng.normal(0, 60, (steps, n, 4))
+    cmd[:3, :5] = 1e3  # above omega_max: clipped
+    batch = BatchQuadrotor(n, x0, integrator=integrator, aero=AERO, t0=0.25, motor=motor,
+                           command="omega", rotor_inertia=3e-5, rotor_speed0=w0)  # fmt: skip
+    history = batch.rollout(cmd, steps)
+    assert (batch.status == VehicleStatus.OK).all()
+    for v in range(n):
+        model = ExtendedQuadrotor(
+            x0[v], t0=0.25, integrator=integrator, aero=AERO, motor=motor, command="omega",
+            rotor_inertia=3e-5, rotor_speed0=w0[v],
+        )  # fmt: skip
+        for k in range(steps):
+            model.run_step(cmd[k, v])
+        np.testing.assert_array_equal(history[:, v], model.state_history)
+        np.testing.assert_array_equal(batch.rotor_speeds[v], model.rotor_speed)
+    batch.reset()
+    np.testing.assert_array_equal(batch.rotor_speeds, w0)
+
+
+def test_batch_motor_lag_defaults_and_refusals():
+    motor = MotorLag(tau=0.03, omega_min=50.0, omega_max=900.0)
+    batch = BatchQuadrotor(3, X0, motor=motor, command="omega")
+    model = ExtendedQuadrotor(X0, motor=motor, command="omega")
+    np.testing.assert_array_equal(batch.rotor_speeds, np.tile(model.rotor_speed, (3, 1)))
+    cmd = model.rotor_speed + np.array([5.0, -5.0, 5.0, -5.0])
+    history = batch.rollout(cmd, 10)
+    for _ in range(10):
+        model.run_step(cmd)
+    np.testing.assert_array_equal(history[:, 1], model.state_history)
+    with pytest.raises(ValueError, match="motor needs command='omega'"):
+        BatchQuadrotor(2, X0, motor=motor)
+    with pytest.raises(TypeError, match="command='omega' needs motor"):
+        BatchQuadrotor(2, X0, command="omega")
+    with pytest.raises(ValueError, match="motor needs the bare path"):
+        BatchQuadrotor(2, X0, motor=motor, command="omega", saturation="clip")
+    with pytest.raises(ValueError, match="need motor"):
+        BatchQuadrotor(2, X0, rotor_inertia=1e-5)
+    with pytest.raises(ValueError, match="rotor_speed0 must be finite and lie in"):
+        BatchQuadrotor(2, X0, motor=motor, command="omega", rotor_speed0=[10.0] * 4)
+    with pytest.raises(ValueError, match="rotor_speed0 must have shape"):
+        BatchQuadrotor(2, X0, motor=motor, command="omega", rotor_speed0=np.full((3, 4), 400.0))
+    with pytest.raises(ValueError, match=r"u must have shape \(\.\.\., 4\)"):
+        BatchQuadrotor(2, X0, motor=motor, command="omega").step([400.0] * 3)
+    with pytest.raises(AttributeError, match="rotor_speeds exists only with motor"):
+        _ = BatchQuadrotor(2, X0).rotor_speeds
 
 
 def test_batch_aero_off_is_the_plain_batch_and_bad_combinations_are_refused():
