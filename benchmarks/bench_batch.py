@@ -10,10 +10,12 @@ min-max over several runs after a warm-up, in one process on the same machine.
 from __future__ import annotations
 
 import math
+import statistics
 import subprocess
 import sys
 import tempfile
 import textwrap
+import time
 
 import numpy as np
 from numba import njit, prange
@@ -21,6 +23,7 @@ from timing import Timing, measure_block, print_table, row
 
 from quadsim import BatchQuadrotor, QuadrotorParameters, quadrotor_ode_6dof, rk4_step
 from quadsim.aero import AeroOptions, GroundEffect, QuadraticDrag, RotationalDamping, RotorDrag
+from quadsim.rotors import MotorLag
 from quadsim.wind import ConstantWind, Gust1Cosine
 
 SIZES = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000]
@@ -149,38 +152,64 @@ def step_rows(sizes=(10_000, 1_000_000), runs=5) -> list[str]:
     return out
 
 
+_DRAG_WIND = AeroOptions(rotor_drag=RotorDrag(), wind=ConstantWind((3.0, -1.0, 0.0)))
+_LAG = {"motor": MotorLag(tau=0.03, omega_min=0.0, omega_max=1000.0), "command": "omega"}
 AERO_CASES = {
-    "rotor drag + wind": AeroOptions(rotor_drag=RotorDrag(), wind=ConstantWind((3.0, -1.0, 0.0))),
-    "every deterministic term": AeroOptions(
-        quadratic_drag=QuadraticDrag(0.02, 0.02, 0.04),
-        rotor_drag=RotorDrag(),
-        rotational_damping=RotationalDamping(c_p=1e-3, c_q=1e-3),
-        ground_effect=GroundEffect(rotor_radius=0.12),
-        wind=ConstantWind((3.0, -1.0, 0.0)),
-        gust=Gust1Cosine(start_time=0.0, duration=1.0, amplitude_ned=(0.0, 2.0, 0.0)),
-    ),
+    "rotor drag + wind": {"aero": _DRAG_WIND},
+    "motor lag + rotor drag + wind": {"aero": _DRAG_WIND, **_LAG, "rotor_inertia": 3e-5},
+    "every deterministic term": {
+        "aero": AeroOptions(
+            quadratic_drag=QuadraticDrag(0.02, 0.02, 0.04),
+            rotor_drag=RotorDrag(),
+            rotational_damping=RotationalDamping(c_p=1e-3, c_q=1e-3),
+            ground_effect=GroundEffect(rotor_radius=0.12),
+            wind=ConstantWind((3.0, -1.0, 0.0)),
+            gust=Gust1Cosine(start_time=0.0, duration=1.0, amplitude_ned=(0.0, 2.0, 0.0)),
+        )
+    },
 }
-"""``BatchQuadrotor(aero=...)`` cases timed by :func:`aero_rows`."""
+"""``BatchQuadrotor`` keyword arguments of the cases timed by :func:`aero_rows`."""
 
 
-def aero_rows(sizes=(10_000, 1_000_000), work=WORK, runs=5) -> list[str]:
-    """Rollouts with each of :data:`AERO_CASES` on, against the plain rollout (same N, same run)."""
+def aero_rows(sizes=(10_000, 1_000_000), work=WORK, runs=7) -> list[str]:
+    """Rollouts with each of :data:`AERO_CASES` on, against the plain rollout (same N, same run).
+
+    The cases are timed interleaved, one rollout each per round (after a warm-up round), and
+    the share of plain is the median over rounds of the paired ratio ``plain / case``, so a
+    load change on a shared machine affects both sides of a ratio alike.
+    """
     out = []
     for n in sizes:
         n_steps = max(1, min(MAX_STEPS, work // n))
-        u = np.tile([QuadrotorParameters().hover_thrust, 0.001, -0.001, 0.0005], (n, 1))
-        timings = {}
-        for name, options in (("plain", None), *AERO_CASES.items()):
-            batch = BatchQuadrotor(n, _states(n), dt=DT, aero=options)
+        rolls = {}
+        for name, options in (("plain", {}), *AERO_CASES.items()):
+            batch = BatchQuadrotor(n, _states(n), dt=DT, **options)
+            if "motor" in options:
+                u = batch.rotor_speeds + np.array([1.0, -1.0, 1.0, -1.0])
+            else:
+                u = np.tile([QuadrotorParameters().hover_thrust, 0.001, -0.001, 0.0005], (n, 1))
 
             def roll(batch=batch, u=u, n_steps=n_steps):
                 batch.rollout(u, n_steps, return_history=False)
 
-            timings[name] = measure_block(roll, runs=runs)
+            rolls[name] = roll
+        seconds = {name: [] for name in rolls}
+        for round_ in range(runs + 1):
+            for name, roll in rolls.items():
+                start = time.perf_counter()
+                roll()
+                if round_ > 0:
+                    seconds[name].append(time.perf_counter() - start)
+        timings = {
+            name: Timing(statistics.median(s), min(s), max(s)) for name, s in seconds.items()
+        }
+        out.append(_rate_row("BatchQuadrotor.rollout, rk4, plain (same rounds)", n,
+                             timings["plain"], n * n_steps, "1.00x plain"))  # fmt: skip
         for name in AERO_CASES:
-            share = timings["plain"].median / timings[name].median
+            ratios = [p / c for p, c in zip(seconds["plain"], seconds[name], strict=True)]
+            share = statistics.median(ratios)
             out.append(_rate_row(f"BatchQuadrotor.rollout, rk4, {name}", n, timings[name],
-                                 n * n_steps, f"{share:.2f}x plain"))  # fmt: skip
+                                 n * n_steps, f"{share:.2f}x plain (paired median)"))  # fmt: skip
     return out
 
 

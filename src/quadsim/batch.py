@@ -173,8 +173,8 @@ class BatchQuadrotor:
         :class:`~quadsim.model_extended.ExtendedQuadrotor` with the same terms bit for bit
         (one compiled call per rollout, the SIMD chunk kernel of
         :mod:`quadsim._batch_aero_kernels`). Not with turbulence or the rotor path
-        (``command="rotor"``, damage, saturation): those raise ``ValueError``; no motor lag in
-        the batch. ``None`` or every term off: the spec's kernel, unchanged.
+        (``command="rotor"``, damage, saturation): those raise ``ValueError``. With ``motor``
+        too, the lag kernel. ``None`` or every term off: the spec's kernel, unchanged.
     motor : MotorLag, optional
         First-order motor lag for every vehicle (keyword-only): the rotor speeds become state
         (:attr:`rotor_speeds`) and follow their commands exactly over each step, as in
