@@ -12,6 +12,7 @@ The integration of a piece with rotor effectiveness that changes inside it is
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from enum import Enum
 from typing import Any, ClassVar
@@ -19,15 +20,16 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from quadsim import _ext_kernels, _kernels, _quat_kernels
+from quadsim import _ext_kernels, _kernels, _quat_kernels, _rotor_kernels
 from quadsim._validation import (
     as_finite_vector,
     check_choice,
     check_nonnegative,
     check_positive,
 )
-from quadsim.aero import EXTERNAL_SIZE, AeroOptions, active_aero
+from quadsim.aero import AERO_SIZE, EXTERNAL_SIZE, AeroOptions, active_aero
 from quadsim.airframes import resolve_airframe, rotor_defaults
+from quadsim.allocation import XConfigAllocator
 from quadsim.damage.events import DamageEvent
 from quadsim.damage.manager import DamageLogEntry
 from quadsim.damage.profile import DamageProfile
@@ -40,6 +42,7 @@ from quadsim.integrators import Integrator
 from quadsim.model_quaternion import QUATERNION_NORM_TOLERANCE
 from quadsim.params import QuadrotorParameters
 from quadsim.rotor_path import RotorPath
+from quadsim.rotors import MotorLag
 from quadsim.saturation import (
     STRATEGY_CLIP,
     STRATEGY_IDS,
@@ -211,6 +214,18 @@ class NonlinearQuadrotorEnv(gym.Env):
         equations (:mod:`quadsim._quat_kernels`) on every path (bare, saturated, rotor
         actions, damage, believed damage), with no gimbal lock: only a non-finite state
         terminates. Not with ``aero`` (``ValueError``).
+    motor : MotorLag, optional
+        First-order motor lag (keyword-only; Euler attitude, no damage or believed damage):
+        the rotor speed commands ``sqrt(omega^2)`` of the saturated action, clipped to the
+        motor's limits, are held over the step and followed exactly, as in
+        :class:`~quadsim.model_extended.ExtendedQuadrotor` (``motor=...``), composing with
+        ``aero``. Rotor speeds start at the hover speed (clipped to the limits) every episode;
+        :attr:`rotor_speed` and ``info["rotor_speed"]`` give them (rad/s), and
+        ``info["u_virtual_eff"]`` is the ``(T, tau)`` at the start of the step. The allocator
+        must be an :class:`~quadsim.XConfigAllocator`. Default none: rotors act at once.
+    rotor_inertia : float
+        Inertia of one rotor, kg*m^2 (>= 0, keyword-only; needs ``motor``): gyroscopic and
+        rotor-acceleration torques. Default 0.
     reward_fn : callable, optional
         ``reward_fn(obs, action, next_obs, info) -> float``.
     render_mode : {"rgb_array", "human"}, optional
@@ -240,6 +255,8 @@ class NonlinearQuadrotorEnv(gym.Env):
         airframe: str | None = None,
         aero: AeroOptions | None = None,
         attitude: str = "euler",
+        motor: MotorLag | None = None,
+        rotor_inertia: float = 0.0,
         reward_fn: RewardFunction | None = None,
         render_mode: str | None = None,
     ) -> None:
@@ -325,6 +342,11 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._belief = belief
         self._belief_path = None if belief is None else RotorPath(self._n_rotors)
         self._belief_unmix: tuple[bytes, np.ndarray] | None = None
+        self._motor = None
+        if motor is not None or rotor_inertia != 0.0:
+            self._setup_motor(
+                motor, rotor_inertia, damage_profile is not None or belief is not None
+            )
         self._action_size = CONTROL_SIZE if mode is ActionMode.VIRTUAL else self._n_rotors
 
         size = QUATERNION_STATE_SIZE if quaternion else STATE_SIZE
@@ -349,6 +371,47 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._figure = None
         self._begin_episode(x0, damage_profile)
 
+    def _setup_motor(self, motor: Any, rotor_inertia: Any, damaged: bool) -> None:
+        """Validate the motor options and build the lag step's arrays."""
+        if not isinstance(motor, MotorLag):
+            raise TypeError(
+                f"rotor_inertia needs motor=MotorLag(...); got motor of type {type(motor).__name__}"
+            )
+        if self._quaternion or damaged:
+            raise ValueError(
+                "motor needs attitude='euler' and no damage_profile, believed_damage_profile "
+                "or detection_delay (the lag kernel has no rotor damage)"
+            )
+        allocator = self._allocator
+        if not isinstance(allocator, XConfigAllocator):
+            raise TypeError(
+                "motor needs an XConfigAllocator (k_T and rotor spins), got "
+                f"{type(allocator).__name__}"
+            )
+        inertia = check_nonnegative(rotor_inertia, "rotor_inertia")
+        substeps = max(1, math.ceil(self._dt / motor.tau - 1e-9))
+        hover = math.sqrt(self._params.hover_thrust / (self._n_rotors * allocator.k_T))
+        self._motor = motor
+        self._lag = np.array([motor.tau, motor.rate_max, inertia, substeps])
+        self._spin = np.ascontiguousarray(allocator.rotor_spin, dtype=np.float64)
+        self._omega0 = np.full(self._n_rotors, min(max(hover, motor.omega_min), motor.omega_max))
+        self._rotor_states = np.empty((self._n_steps + 1, self._n_rotors))
+        self._lag_work = np.empty((6, STATE_SIZE))
+        self._lag_u = np.empty(CONTROL_SIZE)
+        if self._aero is None:
+            self._aero_array = np.zeros(AERO_SIZE)
+
+    def _lag_step(self, k: int, t_prev: float) -> int:
+        """One step through the motor lag from the saturated rotor commands; a status code."""
+        motor = self._motor
+        omega_cmd = np.clip(np.sqrt(np.maximum(self._w2_sat, 0.0)), motor.omega_min,
+                            motor.omega_max)  # fmt: skip
+        return _rotor_kernels.lag_step_into(
+            self._states, self._rotor_states, self._controls, k, omega_cmd, t_prev, self._dt,
+            self._param_array, self._method_id, self._aero_array, self._ext, self._lag,
+            self._mix, self._spin, self._lag_work, self._lag_u,
+        )  # fmt: skip
+
     # ------------------------------------------------------------------ episode control
     def _begin_episode(self, x0: np.ndarray, profile: DamageProfile | None) -> None:
         """Re-arm the damage (``profile`` for this episode, ``None`` for none) and rewind."""
@@ -356,6 +419,8 @@ class NonlinearQuadrotorEnv(gym.Env):
         if self._belief_path is not None:
             self._belief_path.reset(self._believed_profile(profile))
         self._states[0] = x0
+        if self._motor is not None:
+            self._rotor_states[0] = self._omega0
         self._mu_log[0] = 1.0
         self._k = 0
         self._ended: TerminationReason | None = None
@@ -434,6 +499,8 @@ class NonlinearQuadrotorEnv(gym.Env):
 
         An event whose trigger time has passed fires at the start of the next step.
         """
+        if self._motor is not None:
+            raise ValueError("inject_event: the env's motor lag has no rotor damage")
         self._path.inject(event)
 
     # ------------------------------------------------------------------ stepping
@@ -482,7 +549,12 @@ class NonlinearQuadrotorEnv(gym.Env):
             self._ext[6:9] = self._turbulence.next()
         x_prev = self._states[k]
         out = self._states[k + 1]
-        if self._virtual and not saturated and path.healthy and believed_healthy and not cuts:
+        if self._motor is not None:
+            status = self._lag_step(k, t_prev)
+            u_eff = self._controls[k].copy()
+            w2_eff = self._w2_sat.copy()
+            info["rotor_speed"] = self._rotor_states[k + 1].copy()
+        elif self._virtual and not saturated and path.healthy and believed_healthy and not cuts:
             if self._quaternion:
                 status = _quat_kernels.quat_step_into(
                     self._states, self._controls, k, command, self._dt, self._param_array,
@@ -597,6 +669,24 @@ class NonlinearQuadrotorEnv(gym.Env):
     def attitude(self) -> str:
         """The attitude state: ``"euler"`` (12 states) or ``"quaternion"`` (13 states)."""
         return "quaternion" if self._quaternion else "euler"
+
+    @property
+    def motor(self) -> MotorLag | None:
+        """The motor lag, or ``None`` (rotor commands act at once)."""
+        return self._motor
+
+    @property
+    def rotor_speed(self) -> np.ndarray:
+        """Current rotor speeds, rad/s, (n_rotors,) copy (with ``motor``).
+
+        Raises
+        ------
+        AttributeError
+            Without a motor.
+        """
+        if self._motor is None:
+            raise AttributeError("rotor_speed exists only with motor=MotorLag(...)")
+        return self._rotor_states[self._k].copy()
 
     @property
     def omega_bounds(self) -> tuple[float, float]:
