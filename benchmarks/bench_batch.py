@@ -29,6 +29,7 @@ from quadsim.wind import ConstantWind, Gust1Cosine
 SIZES = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000]
 WORK = 4_000_000  # vehicle-steps per timed call (fewer for N = 1, 10: at most MAX_STEPS steps)
 MAX_STEPS = 20_000
+MIN_STEPS = 20  # a rollout of at least 20 steps (more work per call for N = 1e6)
 NUMPY_MAX_N = 10_000
 DT = 0.01
 
@@ -95,7 +96,7 @@ def throughput_rows(sizes=SIZES, work=WORK, runs=5) -> tuple[list[str], list[tup
     p = params.as_array()
     out, points = [], []
     for n in sizes:
-        n_steps = max(1, min(MAX_STEPS, work // n))
+        n_steps = max(MIN_STEPS, min(MAX_STEPS, work // n))
         steps_work = n * n_steps
         x0 = _states(n)
         u = np.tile([params.hover_thrust, 0.001, -0.001, 0.0005], (n, 1))
@@ -180,7 +181,7 @@ def aero_rows(sizes=(10_000, 1_000_000), work=WORK, runs=7) -> list[str]:
     """
     out = []
     for n in sizes:
-        n_steps = max(1, min(MAX_STEPS, work // n))
+        n_steps = max(MIN_STEPS, min(MAX_STEPS, work // n))
         rolls = {}
         for name, options in (("plain", {}), *AERO_CASES.items()):
             batch = BatchQuadrotor(n, _states(n), dt=DT, **options)
