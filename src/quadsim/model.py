@@ -23,7 +23,7 @@ from quadsim.integrators import Integrator
 from quadsim.params import QuadrotorParameters
 from quadsim.state import CONTROL_SIZE, STATE_INDEX, STATE_NAMES, STATE_SIZE
 
-__all__ = ["ModelBase", "NonlinearQuadrotor"]
+__all__ = ["ModelBase", "NonlinearQuadrotor", "SteppedModel"]
 
 _METHOD_IDS = {Integrator.EULER: _kernels.METHOD_EULER, Integrator.RK4: _kernels.METHOD_RK4}
 _INITIAL_CAPACITY = 1024
@@ -44,6 +44,109 @@ class ModelBase(ABC):
     @abstractmethod
     def restart(self) -> None:
         """Return to the initial state and clear the history."""
+
+
+class SteppedModel(ModelBase):
+    """Shared shell of the single-vehicle models: time, parameters and array history.
+
+    Subclasses set up their state layout with :meth:`_init_stepping` and write each step into
+    :attr:`_states` row ``k + 1`` (and the control into :attr:`_controls` row ``k``), growing
+    the buffers with :meth:`_grow` when full (doubling: amortised O(1) append).
+    """
+
+    def _init_stepping(
+        self,
+        x0: np.ndarray,
+        t0: Any,
+        dt: Any,
+        integrator: Any,
+        params: QuadrotorParameters,
+    ) -> None:
+        method = Integrator(check_choice(integrator, "integrator", [m.value for m in Integrator]))
+        self._t0 = check_finite_real(t0, "t0")
+        self._dt = check_positive(dt, "dt")
+        self._integrator = method
+        self._method_id = _METHOD_IDS[method]
+        self._params = params
+        self._param_array = params.as_array()
+        self._x0 = x0
+        self._states = np.empty((_INITIAL_CAPACITY + 1, x0.shape[0]))
+        self._controls = np.empty((_INITIAL_CAPACITY, CONTROL_SIZE))
+        self._states[0] = x0
+        self._k = 0
+
+    def _grow(self) -> None:
+        capacity = 2 * self._controls.shape[0]
+        states = np.empty((capacity + 1, self._states.shape[1]))
+        controls = np.empty((capacity, CONTROL_SIZE))
+        states[: self._k + 1] = self._states[: self._k + 1]
+        controls[: self._k] = self._controls[: self._k]
+        self._states, self._controls = states, controls
+
+    def restart(self) -> None:
+        """Return to ``x0`` at ``t0`` and clear the history (buffers are reused)."""
+        self._states[0] = self._x0
+        self._k = 0
+
+    @property
+    def current_state(self) -> np.ndarray:
+        """Most recent state as a flat float64 copy (the model's state layout)."""
+        return self._states[self._k].copy()
+
+    @property
+    def hover_thrust(self) -> float:
+        """Collective thrust that holds the vehicle stationary at level attitude, N (``m*g``)."""
+        return self._params.hover_thrust
+
+    @property
+    def params(self) -> QuadrotorParameters:
+        """The vehicle parameters (frozen)."""
+        return self._params
+
+    @property
+    def dt(self) -> float:
+        """Step size, s."""
+        return self._dt
+
+    @property
+    def t0(self) -> float:
+        """Time of the initial state, s."""
+        return self._t0
+
+    @property
+    def integrator(self) -> str:
+        """Integration method name, ``"rk4"`` or ``"euler"``."""
+        return self._integrator.value
+
+    @property
+    def step_count(self) -> int:
+        """Number of steps taken since construction or the last :meth:`restart`."""
+        return self._k
+
+    @property
+    def time(self) -> float:
+        """Current time ``t0 + step_count * dt``, s."""
+        return self._t0 + self._k * self._dt
+
+    @property
+    def initial_state(self) -> np.ndarray:
+        """The initial state ``x0`` as a copy."""
+        return self._x0.copy()
+
+    @property
+    def state_history(self) -> np.ndarray:
+        """States from ``x0`` to now, shape (step_count + 1, state size) (a copy)."""
+        return self._states[: self._k + 1].copy()
+
+    @property
+    def control_history(self) -> np.ndarray:
+        """Controls applied at each step, shape (step_count, 4) (a copy)."""
+        return self._controls[: self._k].copy()
+
+    @property
+    def time_history(self) -> np.ndarray:
+        """Times of :attr:`state_history`, ``t0 + k*dt``, shape (step_count + 1,)."""
+        return self._t0 + np.arange(self._k + 1) * self._dt
 
 
 def _selection_indices(selected: Sequence[str | int] | None) -> np.ndarray | None:
@@ -77,7 +180,7 @@ def _selection_indices(selected: Sequence[str | int] | None) -> np.ndarray | Non
     return np.array(indices, dtype=np.intp)
 
 
-class NonlinearQuadrotor(ModelBase):
+class NonlinearQuadrotor(SteppedModel):
     """Pure-physics 6-DoF rigid-body quadrotor in the NED frame (ZYX Euler attitude).
 
     Action: ``[T, tau_x, tau_y, tau_z]``, collective thrust (N, along body -z) and body-frame
@@ -142,33 +245,10 @@ class NonlinearQuadrotor(ModelBase):
                 f"x0: theta={x0_arr[STATE_INDEX['theta']]!r} rad is at the Euler gimbal lock "
                 f"(|cos(theta)| < {GIMBAL_LOCK_COS_THRESHOLD})"
             )
-        method = Integrator(check_choice(integrator, "integrator", [m.value for m in Integrator]))
         params = resolve_params(params, airframe)
         self._selection = _selection_indices(selected_state_output)
-        self._t0 = check_finite_real(t0, "t0")
-        self._dt = check_positive(dt, "dt")
-        self._integrator = method
-        self._method_id = _METHOD_IDS[method]
-        self._params = params
-        self._param_array = params.as_array()
-        self._x0 = x0_arr
+        self._init_stepping(x0_arr, t0, dt, integrator, params)
         self._work = np.empty((5, STATE_SIZE))
-        self._u_buffer = np.empty(CONTROL_SIZE)
-        self._allocate(_INITIAL_CAPACITY)
-
-    def _allocate(self, capacity: int) -> None:
-        self._states = np.empty((capacity + 1, STATE_SIZE))
-        self._controls = np.empty((capacity, CONTROL_SIZE))
-        self._states[0] = self._x0
-        self._k = 0
-
-    def _grow(self) -> None:
-        capacity = 2 * self._controls.shape[0]
-        states = np.empty((capacity + 1, STATE_SIZE))
-        controls = np.empty((capacity, CONTROL_SIZE))
-        states[: self._k + 1] = self._states[: self._k + 1]
-        controls[: self._k] = self._controls[: self._k]
-        self._states, self._controls = states, controls
 
     # ------------------------------------------------------------------ stepping
     def run_step(self, u: Any) -> np.ndarray:
@@ -232,69 +312,3 @@ class NonlinearQuadrotor(ModelBase):
             f"the step to t={t_end:.6g} s produced a non-finite state with u={u_arr.tolist()!r}; "
             "the step was not taken (reduce dt or the input)."
         )
-
-    def restart(self) -> None:
-        """Return to ``x0`` at ``t0`` and clear the history (buffers are reused)."""
-        self._states[0] = self._x0
-        self._k = 0
-
-    # ------------------------------------------------------------------ read-only views
-    @property
-    def current_state(self) -> np.ndarray:
-        """Most recent state as a flat (12,) float64 copy."""
-        return self._states[self._k].copy()
-
-    @property
-    def hover_thrust(self) -> float:
-        """Collective thrust that holds the vehicle stationary at level attitude, N (``m*g``)."""
-        return self._params.hover_thrust
-
-    @property
-    def params(self) -> QuadrotorParameters:
-        """The vehicle parameters (frozen)."""
-        return self._params
-
-    @property
-    def dt(self) -> float:
-        """Step size, s."""
-        return self._dt
-
-    @property
-    def t0(self) -> float:
-        """Time of the initial state, s."""
-        return self._t0
-
-    @property
-    def integrator(self) -> str:
-        """Integration method name, ``"rk4"`` or ``"euler"``."""
-        return self._integrator.value
-
-    @property
-    def step_count(self) -> int:
-        """Number of steps taken since construction or the last :meth:`restart`."""
-        return self._k
-
-    @property
-    def time(self) -> float:
-        """Current time ``t0 + step_count * dt``, s."""
-        return self._t0 + self._k * self._dt
-
-    @property
-    def initial_state(self) -> np.ndarray:
-        """The initial state ``x0`` as a (12,) copy."""
-        return self._x0.copy()
-
-    @property
-    def state_history(self) -> np.ndarray:
-        """States from ``x0`` to now, shape (step_count + 1, 12) (a copy)."""
-        return self._states[: self._k + 1].copy()
-
-    @property
-    def control_history(self) -> np.ndarray:
-        """Controls applied at each step, shape (step_count, 4) (a copy)."""
-        return self._controls[: self._k].copy()
-
-    @property
-    def time_history(self) -> np.ndarray:
-        """Times of :attr:`state_history`, ``t0 + k*dt``, shape (step_count + 1,)."""
-        return self._t0 + np.arange(self._k + 1) * self._dt

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from quadsim import _kernels, _quat_kernels
-from quadsim._validation import as_finite_vector, check_choice, check_finite_real, check_positive
+from quadsim._validation import as_finite_vector
 from quadsim.airframes import resolve_params
 from quadsim.dynamics.quaternion import (
     QUATERNION_STATE_INDEX,
@@ -21,8 +21,7 @@ from quadsim.dynamics.quaternion import (
     quaternion_state_to_euler_state,
 )
 from quadsim.errors import NonFiniteStateError
-from quadsim.integrators import Integrator
-from quadsim.model import ModelBase
+from quadsim.model import SteppedModel
 from quadsim.params import QuadrotorParameters
 from quadsim.state import CONTROL_SIZE
 
@@ -32,12 +31,10 @@ QUATERNION_NORM_TOLERANCE: float = 1e-6
 """``x0``'s quaternion must have ``| |q| - 1 | <= QUATERNION_NORM_TOLERANCE`` (it is then
 normalised exactly)."""
 
-_METHOD_IDS = {Integrator.EULER: _kernels.METHOD_EULER, Integrator.RK4: _kernels.METHOD_RK4}
-_INITIAL_CAPACITY = 1024
 _Q = slice(QUATERNION_STATE_INDEX["q_w"], QUATERNION_STATE_INDEX["q_z"] + 1)
 
 
-class QuaternionQuadrotor(ModelBase):
+class QuaternionQuadrotor(SteppedModel):
     """6-DoF rigid-body quadrotor with a unit-quaternion attitude (13 states, NED, FRD).
 
     The spec's physics (:mod:`quadsim.dynamics.quaternion`) without the Euler singularity:
@@ -99,27 +96,8 @@ class QuaternionQuadrotor(ModelBase):
                 f"norm (within {QUATERNION_NORM_TOLERANCE}), got norm {norm!r}"
             )
         x0_arr[_Q] /= norm
-        method = Integrator(check_choice(integrator, "integrator", [m.value for m in Integrator]))
-        self._params = resolve_params(params, airframe)
-        self._t0 = check_finite_real(t0, "t0")
-        self._dt = check_positive(dt, "dt")
-        self._integrator = method
-        self._method_id = _METHOD_IDS[method]
-        self._param_array = self._params.as_array()
-        self._x0 = x0_arr
+        self._init_stepping(x0_arr, t0, dt, integrator, resolve_params(params, airframe))
         self._work = np.empty((_quat_kernels.QUAT_WORK_ROWS, QUATERNION_STATE_SIZE))
-        self._states = np.empty((_INITIAL_CAPACITY + 1, QUATERNION_STATE_SIZE))
-        self._controls = np.empty((_INITIAL_CAPACITY, CONTROL_SIZE))
-        self._states[0] = x0_arr
-        self._k = 0
-
-    def _grow(self) -> None:
-        capacity = 2 * self._controls.shape[0]
-        states = np.empty((capacity + 1, QUATERNION_STATE_SIZE))
-        controls = np.empty((capacity, CONTROL_SIZE))
-        states[: self._k + 1] = self._states[: self._k + 1]
-        controls[: self._k] = self._controls[: self._k]
-        self._states, self._controls = states, controls
 
     def run_step(self, u: Any) -> np.ndarray:
         """Advance one step of ``dt`` with the virtual control ``u`` held constant.
@@ -158,72 +136,7 @@ class QuaternionQuadrotor(ModelBase):
         self._k = k + 1
         return self._states[k + 1].copy()
 
-    def restart(self) -> None:
-        """Return to ``x0`` at ``t0`` and clear the history (buffers are reused)."""
-        self._states[0] = self._x0
-        self._k = 0
-
-    @property
-    def current_state(self) -> np.ndarray:
-        """Most recent state as a flat (13,) float64 copy."""
-        return self._states[self._k].copy()
-
     @property
     def current_euler_state(self) -> np.ndarray:
         """Most recent state converted to the Euler model's (12,) layout (principal angles)."""
         return quaternion_state_to_euler_state(self._states[self._k])
-
-    @property
-    def hover_thrust(self) -> float:
-        """Collective thrust that holds the vehicle stationary at level attitude, N (``m*g``)."""
-        return self._params.hover_thrust
-
-    @property
-    def params(self) -> QuadrotorParameters:
-        """The vehicle parameters (frozen)."""
-        return self._params
-
-    @property
-    def dt(self) -> float:
-        """Step size, s."""
-        return self._dt
-
-    @property
-    def t0(self) -> float:
-        """Time of the initial state, s."""
-        return self._t0
-
-    @property
-    def integrator(self) -> str:
-        """Integration method name, ``"rk4"`` or ``"euler"``."""
-        return self._integrator.value
-
-    @property
-    def step_count(self) -> int:
-        """Number of steps taken since construction or the last :meth:`restart`."""
-        return self._k
-
-    @property
-    def time(self) -> float:
-        """Current time ``t0 + step_count * dt``, s."""
-        return self._t0 + self._k * self._dt
-
-    @property
-    def initial_state(self) -> np.ndarray:
-        """The initial state ``x0`` (quaternion normalised) as a (13,) copy."""
-        return self._x0.copy()
-
-    @property
-    def state_history(self) -> np.ndarray:
-        """States from ``x0`` to now, shape (step_count + 1, 13) (a copy)."""
-        return self._states[: self._k + 1].copy()
-
-    @property
-    def control_history(self) -> np.ndarray:
-        """Controls applied at each step, shape (step_count, 4) (a copy)."""
-        return self._controls[: self._k].copy()
-
-    @property
-    def time_history(self) -> np.ndarray:
-        """Times of :attr:`state_history`, ``t0 + k*dt``, shape (step_count + 1,)."""
-        return self._t0 + np.arange(self._k + 1) * self._dt
