@@ -106,7 +106,8 @@ def test_px4_never_raises_thrust_and_trims_yaw_at_mid_thrust():
 
 
 def test_priority_matches_the_lexicographic_linear_programs():
-    linprog = pytest.importorskip("scipy.optimize").linprog
+    from scipy.optimize import linprog  # scipy is in the test extra: a missing one fails here
+
     rng = np.random.default_rng(3)
     for name in ("quad_x", "hexa_plus"):
         alloc = multirotor_frame(name)

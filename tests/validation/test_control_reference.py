@@ -154,8 +154,7 @@ def test_lee_helix_tracking_error_bound():
 
 
 def test_nmpc_symbolic_dynamics_pinned_to_numpy_model():
-    pytest.importorskip("casadi")
-    from quadsim.control.mpc import symbolic_dynamics
+    from quadsim.control.mpc import symbolic_dynamics  # casadi is in the test extra
 
     params = default_parameters()
     f = symbolic_dynamics(params)
@@ -169,7 +168,6 @@ def test_nmpc_symbolic_dynamics_pinned_to_numpy_model():
 
 
 def test_nmpc_tracks_a_step_quickly():
-    pytest.importorskip("casadi")
     from quadsim.control.mpc import build_mpc, mpc_control, mpc_init
     from quadsim.control.reference import step_reference
     from quadsim.scenarios.vehicles import spec_vehicle
