@@ -16,6 +16,7 @@ from quadsim.aero import (
 from quadsim.airframes import Airframe, available_airframes, load_airframe
 from quadsim.allocation import XConfigAllocator, default_allocator
 from quadsim.batch import BatchQuadrotor, VehicleStatus
+from quadsim.batch_quaternion import QuaternionBatchQuadrotor
 from quadsim.damage import (
     LANZON_M1_LOSS,
     LU_M1_50PCT_LOSS,
@@ -102,6 +103,7 @@ __all__ = [
     "QuadrotorFaultRecoveryEnv",
     "QuadrotorHoverEnv",
     "QuadrotorParameters",
+    "QuaternionBatchQuadrotor",
     "QuaternionQuadrotor",
     "RelaxedHover",
     "RotationalDamping",
