@@ -37,7 +37,7 @@ from quadsim.rotors import MotorLag
 from quadsim.saturation import STRATEGY_IDS, check_strategy
 from quadsim.state import CONTROL_SIZE, STATE_INDEX, STATE_SIZE
 
-__all__ = ["BatchQuadrotor", "VehicleStatus"]
+__all__ = ["BatchQuadrotor", "VehicleStatus", "batch_controls", "batch_states"]
 
 _METHOD_IDS = {Integrator.EULER: _kernels.METHOD_EULER, Integrator.RK4: _kernels.METHOD_RK4}
 _PARALLEL_MIN_WORK = 16_384
@@ -96,6 +96,60 @@ def _nonfinite_rows(arr: np.ndarray) -> np.ndarray:
     if bad.ndim > 1:
         bad = bad.any(axis=tuple(range(bad.ndim - 1)))
     return np.flatnonzero(bad)
+
+
+def batch_states(value: Any, name: str, n: int, size: int) -> np.ndarray:
+    """Return states as a new C-contiguous float64 (n, size) array: (n, size) or (size,), finite.
+
+    Raises
+    ------
+    ValueError
+        On another shape or a non-finite entry (the message names ``name`` and the vehicles).
+    TypeError
+        If ``value`` is not a real array.
+    """
+    arr = as_real_array(value, name, size)
+    if arr.ndim == 1:
+        arr = np.broadcast_to(arr, (n, size))
+    if arr.shape != (n, size):
+        raise ValueError(
+            f"{name} must have shape ({n}, {size}) or ({size},), got shape {arr.shape}"
+        )
+    bad = _nonfinite_rows(arr)
+    if bad.size:
+        raise ValueError(f"{name} must be finite, got non-finite entries for vehicles "
+                         f"{bad[:10].tolist()}")  # fmt: skip
+    return np.array(arr, dtype=np.float64, order="C")
+
+
+def batch_controls(u: Any, name: str, n: int, size: int, n_steps: int | None) -> np.ndarray:
+    """Return controls as C-contiguous float64 (1, n, size), or (n_steps, n, size) for a rollout.
+
+    Accepts (size,) for every vehicle, (n, size), or with ``n_steps`` (n_steps, n, size).
+
+    Raises
+    ------
+    ValueError
+        On another shape or a non-finite entry (the message names ``name`` and the vehicles).
+    TypeError
+        If ``u`` is not a real array.
+    """
+    arr = as_real_array(u, name, size)
+    if arr.ndim == 1:
+        arr = np.broadcast_to(arr, (1, n, size))
+    elif arr.shape == (n, size):
+        arr = arr[np.newaxis]
+    elif not (n_steps is not None and arr.shape == (n_steps, n, size)):
+        shapes = f"({n}, {size}) or ({size},)"
+        if n_steps is not None:
+            shapes += f" or (n_steps, {n}, {size}) = ({n_steps}, {n}, {size})"
+        raise ValueError(f"{name} must have shape {shapes}, got shape {arr.shape}")
+    bad = _nonfinite_rows(arr)
+    if bad.size:
+        raise ValueError(
+            f"{name} must be finite, got non-finite entries for vehicles {bad[:10].tolist()}"
+        )
+    return np.ascontiguousarray(arr, dtype=np.float64)
 
 
 def _profile_list(profile: Any, n: int) -> list[DamageProfile | None]:
@@ -413,18 +467,7 @@ class BatchQuadrotor:
 
     # ------------------------------------------------------------------ validation
     def _check_states(self, value: Any, name: str) -> np.ndarray:
-        arr = as_real_array(value, name, STATE_SIZE)
-        if arr.ndim == 1:
-            arr = np.broadcast_to(arr, (self._n, STATE_SIZE))
-        if arr.shape != (self._n, STATE_SIZE):
-            raise ValueError(
-                f"{name} must have shape ({self._n}, {STATE_SIZE}) or ({STATE_SIZE},), "
-                f"got shape {arr.shape}"
-            )
-        bad = _nonfinite_rows(arr)
-        if bad.size:
-            raise ValueError(f"{name} must be finite, got non-finite entries for vehicles "
-                             f"{bad[:10].tolist()}")  # fmt: skip
+        arr = batch_states(value, name, self._n, STATE_SIZE)
         theta = arr[:, STATE_INDEX["theta"]]
         locked = np.flatnonzero(np.abs(np.cos(theta)) < GIMBAL_LOCK_COS_THRESHOLD)
         if locked.size:
@@ -432,32 +475,11 @@ class BatchQuadrotor:
                 f"{name}: vehicles {locked[:10].tolist()} start at the Euler gimbal lock "
                 f"(|cos(theta)| < {GIMBAL_LOCK_COS_THRESHOLD})"
             )
-        return np.array(arr, dtype=np.float64, order="C")
+        return arr
 
     def _check_controls(self, u: Any, name: str, n_steps: int | None) -> np.ndarray:
-        """Return ``u`` as a C-contiguous float64 (1, N, m) or (n_steps, N, m) array.
-
-        ``m`` is 4, or the rotor count for ``command="rotor"``.
-        """
-        size = self._control_size
-        arr = as_real_array(u, name, size)
-        n = self._n
-        if arr.ndim == 1:
-            arr = np.broadcast_to(arr, (1, n, size))
-        elif arr.shape == (n, size):
-            arr = arr[np.newaxis]
-        elif not (n_steps is not None and arr.shape == (n_steps, n, size)):
-            shapes = f"({n}, {size}) or ({size},)"
-            if n_steps is not None:
-                shapes += f" or (n_steps, {n}, {size}) = ({n_steps}, {n}, {size})"
-            raise ValueError(f"{name} must have shape {shapes}, got shape {arr.shape}")
-        bad = _nonfinite_rows(arr)
-        if bad.size:
-            raise ValueError(
-                f"{name} must be finite [T, tau_x, tau_y, tau_z], got non-finite entries for "
-                f"vehicles {bad[:10].tolist()}"
-            )
-        return np.ascontiguousarray(arr)
+        """Return ``u`` as (1, N, m) or (n_steps, N, m); ``m`` is 4 or the rotor count."""
+        return batch_controls(u, name, self._n, self._control_size, n_steps)
 
     # ------------------------------------------------------------------ stepping
     def _advance(self, u3: np.ndarray, n_steps: int, history: np.ndarray) -> None:

@@ -19,13 +19,12 @@ from numba import njit, prange
 
 from quadsim import _kernels, _quat_kernels
 from quadsim._validation import (
-    as_real_array,
     check_choice,
     check_finite_real,
     check_nonnegative_int,
     check_positive,
 )
-from quadsim.batch import VehicleStatus, _nonfinite_rows, _parameter_table
+from quadsim.batch import VehicleStatus, _parameter_table, batch_controls, batch_states
 from quadsim.dynamics.quaternion import QUATERNION_STATE_INDEX, QUATERNION_STATE_SIZE
 from quadsim.integrators import Integrator
 from quadsim.model_quaternion import QUATERNION_NORM_TOLERANCE
@@ -120,19 +119,7 @@ class QuaternionBatchQuadrotor:
         self._k = 0
 
     def _check_states(self, value: Any) -> np.ndarray:
-        arr = as_real_array(value, "x0", QUATERNION_STATE_SIZE)
-        if arr.ndim == 1:
-            arr = np.broadcast_to(arr, (self._n, QUATERNION_STATE_SIZE))
-        if arr.shape != (self._n, QUATERNION_STATE_SIZE):
-            raise ValueError(
-                f"x0 must have shape ({self._n}, {QUATERNION_STATE_SIZE}) or "
-                f"({QUATERNION_STATE_SIZE},), got shape {arr.shape}"
-            )
-        bad = _nonfinite_rows(arr)
-        if bad.size:
-            raise ValueError(f"x0 must be finite, got non-finite entries for vehicles "
-                             f"{bad[:10].tolist()}")  # fmt: skip
-        states = np.array(arr, dtype=np.float64, order="C")
+        states = batch_states(value, "x0", self._n, QUATERNION_STATE_SIZE)
         norms = np.sqrt(np.sum(states[:, _Q] ** 2, axis=1))
         off = np.flatnonzero(np.abs(norms - 1.0) > QUATERNION_NORM_TOLERANCE)
         if off.size:
@@ -145,23 +132,7 @@ class QuaternionBatchQuadrotor:
         return states
 
     def _check_controls(self, u: Any, n_steps: int | None) -> np.ndarray:
-        arr = as_real_array(u, "u", CONTROL_SIZE)
-        n = self._n
-        if arr.ndim == 1:
-            arr = np.broadcast_to(arr, (1, n, CONTROL_SIZE))
-        elif arr.shape == (n, CONTROL_SIZE):
-            arr = arr[np.newaxis]
-        elif not (n_steps is not None and arr.shape == (n_steps, n, CONTROL_SIZE)):
-            raise ValueError(
-                f"u must have shape ({n}, {CONTROL_SIZE}), ({CONTROL_SIZE},)"
-                + ("" if n_steps is None else f" or ({n_steps}, {n}, {CONTROL_SIZE})")
-                + f", got shape {arr.shape}"
-            )
-        bad = _nonfinite_rows(arr)
-        if bad.size:
-            raise ValueError(f"u must be finite, got non-finite entries for vehicles "
-                             f"{bad[:10].tolist()}")  # fmt: skip
-        return np.ascontiguousarray(arr, dtype=np.float64)
+        return batch_controls(u, "u", self._n, CONTROL_SIZE, n_steps)
 
     def step(self, u: Any) -> np.ndarray:
         """Advance every vehicle one step with ``u`` ((N, 4) or (4,)); return the (N, 13) states."""
