@@ -35,8 +35,8 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit
 
+from quadsim._allocation_kernels import apply_rows
 from quadsim._validation import (
     as_finite_array,
     as_real_array,
@@ -48,39 +48,7 @@ from quadsim.params import QuadrotorParameters
 
 __all__ = ["XConfigAllocator", "default_allocator"]
 
-
-@njit(cache=True, nogil=True)
-def _count_rejected(flat, lower):
-    """Count the entries of ``flat`` below ``lower``, NaN or infinite (a vectorisable pass)."""
-    rejected = 0
-    for k in range(flat.shape[0]):
-        value = flat[k]
-        rejected += (value < lower) | (value != value) | (abs(value) == np.inf)
-    return rejected
-
-
-@njit(cache=True, nogil=True)
-def _apply_rows(matrix, rows, out, lower):
-    """Write ``matrix @ rows[k]`` to ``out[k]`` for every row (``matrix`` 4x4, rows (N, 4)).
-
-    First counts the rejected entries (:func:`_count_rejected`) and, if there are any, returns
-    that count without writing. The matrix entries are hoisted into scalars and each output is
-    summed in column order, so LLVM vectorises both loops. Returns 0 on success.
-    """
-    rejected = _count_rejected(rows.reshape(-1), lower)
-    if rejected:
-        return rejected
-    m00, m01, m02, m03 = matrix[0, 0], matrix[0, 1], matrix[0, 2], matrix[0, 3]
-    m10, m11, m12, m13 = matrix[1, 0], matrix[1, 1], matrix[1, 2], matrix[1, 3]
-    m20, m21, m22, m23 = matrix[2, 0], matrix[2, 1], matrix[2, 2], matrix[2, 3]
-    m30, m31, m32, m33 = matrix[3, 0], matrix[3, 1], matrix[3, 2], matrix[3, 3]
-    for k in range(rows.shape[0]):
-        a, b, c, d = rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3]
-        out[k, 0] = 0.0 + m00 * a + m01 * b + m02 * c + m03 * d
-        out[k, 1] = 0.0 + m10 * a + m11 * b + m12 * c + m13 * d
-        out[k, 2] = 0.0 + m20 * a + m21 * b + m22 * c + m23 * d
-        out[k, 3] = 0.0 + m30 * a + m31 * b + m32 * c + m33 * d
-    return 0
+_FLOAT64 = np.dtype(np.float64)
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
@@ -274,18 +242,30 @@ class XConfigAllocator:
         return np.clip(values, low * low, high * high)
 
     def _apply(self, matrix: np.ndarray, value: Any, name: str, lower: float) -> np.ndarray:
-        values = as_real_array(value, name, self.ROTOR_COUNT)
-        rows = np.ascontiguousarray(values.reshape(-1, self.ROTOR_COUNT))
-        out = np.empty(rows.shape)
-        if _apply_rows(matrix, rows, out, lower):
-            accepted = (values >= lower) & np.isfinite(values)
-            where = tuple(int(i) for i in np.argwhere(~accepted)[0])
-            expected = "finite and >= 0" if lower == 0.0 else "finite"
-            raise ValueError(
-                f"{name} must be {expected}, got {float(values[where])!r} at index {where} "
-                f"(shape {values.shape})"
-            )
-        return out.reshape(values.shape)
+        if (
+            type(value) is np.ndarray
+            and value.shape == (4,)
+            and value.dtype is _FLOAT64
+            and value.flags.c_contiguous
+        ):
+            # One vehicle: straight into the kernel, without the conversion and reshape calls
+            # that dominate the cost of a call this small.
+            values = value
+            out = np.empty(4)
+            if apply_rows(matrix, value, out, lower):
+                return out
+        else:
+            values = np.ascontiguousarray(as_real_array(value, name, self.ROTOR_COUNT))
+            out = np.empty(values.shape)
+            if apply_rows(matrix, values.reshape(-1), out.reshape(-1), lower):
+                return out
+        accepted = (values >= lower) & np.isfinite(values)
+        where = tuple(int(i) for i in np.argwhere(~accepted)[0])
+        expected = "finite and >= 0" if lower == 0.0 else "finite"
+        raise ValueError(
+            f"{name} must be {expected}, got {float(values[where])!r} at index {where} "
+            f"(shape {values.shape})"
+        )
 
 
 def default_allocator(params: QuadrotorParameters | None = None) -> XConfigAllocator:

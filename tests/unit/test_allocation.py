@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from quadsim import QuadrotorParameters, XConfigAllocator, default_allocator
-from quadsim.allocation import _apply_rows, _count_rejected
+from quadsim._allocation_kernels import ROWS_PER_BLOCK, apply_rows
 
 K_T, K_M, ARM = 7.5e-6, 1.2e-7, 0.225
 A = ARM / math.sqrt(2.0)
@@ -142,15 +142,52 @@ def test_compiled_product_matches_numpy_reference(alloc):
     rng = np.random.default_rng(5)
     rows = rng.uniform(0.0, 1e6, size=(64, 4))
     out = np.empty_like(rows)
-    assert _apply_rows(alloc.matrix, rows, out, 0.0) == 0
+    assert apply_rows(alloc.matrix, rows.reshape(-1), out.reshape(-1), 0.0)
     reference = np.einsum("ij,kj->ki", alloc.matrix, rows)
     np.testing.assert_allclose(out, reference, rtol=1e-13, atol=1e-15)
 
 
-def test_rejection_count_sees_negative_nan_and_inf():
-    flat = np.array([1.0, -1e-300, np.nan, np.inf, -np.inf, 0.0, 5.0])
-    assert _count_rejected(flat, 0.0) == 4
-    assert _count_rejected(flat, -np.inf) == 3
+BLOCK_EDGES = [0, 1, ROWS_PER_BLOCK - 1, ROWS_PER_BLOCK, ROWS_PER_BLOCK + 1, 4 * ROWS_PER_BLOCK + 5]
+
+
+@pytest.mark.parametrize("n_rows", BLOCK_EDGES)
+def test_compiled_product_sums_in_column_order_from_zero(alloc, n_rows):
+    # The explicit-vector blocks and the scalar remainder both give
+    # ((((0 + m0 a) + m1 b) + m2 c) + m3 d) bit for bit, the order of the env's rotor kernel.
+    rng = np.random.default_rng(n_rows)
+    rows = rng.uniform(-1e6, 1e6, size=(n_rows, 4))
+    rows[:1, :] = [0.0, -0.0, 0.0, -0.0]
+    out = np.empty_like(rows)
+    assert apply_rows(alloc.matrix_inverse, rows.reshape(-1), out.reshape(-1), -np.inf)
+    m = alloc.matrix_inverse.tolist()
+    for k, (a, b, c, d) in enumerate(rows.tolist()):
+        expected = [0.0 + m[i][0] * a + m[i][1] * b + m[i][2] * c + m[i][3] * d for i in range(4)]
+        assert out[k].tobytes() == np.array(expected).tobytes()
+
+
+NEGATIVE_NAN = -np.float64(np.nan)
+
+
+@pytest.mark.parametrize("bad", [-1e-300, -5e-324, -1e6, np.nan, NEGATIVE_NAN, np.inf, -np.inf])
+def test_compiled_check_sees_a_bad_entry_at_every_position(alloc, bad):
+    # 4 blocks and a remainder of 5 rows: the position runs through both code paths.
+    rows = np.random.default_rng(3).uniform(0.0, 1e6, size=(4 * ROWS_PER_BLOCK + 5, 4))
+    rows = rows.reshape(-1)
+    out = np.empty_like(rows)
+    assert apply_rows(alloc.matrix, rows, out, 0.0)
+    for position in range(rows.size):
+        values = rows.copy()
+        values[position] = bad
+        assert not apply_rows(alloc.matrix, values, out, 0.0)
+        # unmix (lower = -inf) accepts negatives and rejects only NaN and infinities.
+        assert apply_rows(alloc.matrix_inverse, values, out, -np.inf) == bool(np.isfinite(bad))
+
+
+@pytest.mark.parametrize("edge", [-0.0, 0.0, 5e-324, np.finfo(float).max])
+def test_compiled_check_accepts_the_edges_of_the_range(alloc, edge):
+    rows = np.full(4 * ROWS_PER_BLOCK + 4, edge)
+    assert apply_rows(alloc.matrix, rows, np.empty_like(rows), 0.0)
+    assert apply_rows(alloc.matrix_inverse, -rows, np.empty_like(rows), -np.inf)
 
 
 @pytest.mark.parametrize("shape", [(4,), (1, 4), (7, 4), (2, 3, 4), (0, 4)])
@@ -171,6 +208,20 @@ def test_non_contiguous_input(alloc):
     rng = np.random.default_rng(2)
     w2 = rng.uniform(0.0, 1e6, size=(4, 6))
     np.testing.assert_array_equal(alloc.mix(w2.T), alloc.mix(np.ascontiguousarray(w2.T)))
+
+
+def test_one_vehicle_strided_and_read_only_views(alloc):
+    w2 = np.random.default_rng(4).uniform(0.0, 1e6, size=8)
+    strided = w2[::2]
+    read_only = w2[:4].copy()
+    read_only.setflags(write=False)
+    for view in (strided, read_only):
+        expected = alloc.matrix @ view
+        np.testing.assert_allclose(alloc.mix(view), expected, rtol=1e-14)
+        np.testing.assert_array_equal(alloc.mix(view), alloc.mix(np.array(view)))
+    strided[1] = -1.0
+    with pytest.raises(ValueError, match=r"omega_squared must be finite and >= 0, got -1.0 at"):
+        alloc.mix(strided)
 
 
 def test_mix_leaves_input_unchanged(alloc):
