@@ -175,7 +175,7 @@ class RotorDamageManager:
             and 0.0 <= dt < _INF
         ):
             self._time = t_current
-            self._state.advance_to(t_current)
+            self._state._advance_checked_by_owner(t_current)
             return []
         return self._update_checked(t_current, t_previous, dt)
 

@@ -184,6 +184,13 @@ class RotorDamageState:
         self._require_writable()
         self._time = check_finite_real(time, "time")
 
+    def _advance_checked_by_owner(self, time: float) -> None:
+        """:meth:`advance_to` without its checks, for the manager that owns this state.
+
+        The manager's per-step path has already checked that ``time`` is a finite float.
+        """
+        self._time = time
+
     def set_effectiveness(self, rotor_id: int, mu: float) -> None:
         """Set rotor ``rotor_id``'s effectiveness to ``mu`` at :attr:`time`.
 
