@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import math
+import os
 import re
 import sys
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -859,6 +860,7 @@ def _cmd_benchmark_ftc(args: argparse.Namespace) -> int:
         QUICK_SCENARIOS if args.quick else SCENARIOS,
         duration_scale=0.25 if args.quick else 1.0,
         on_result=keep,
+        jobs=args.jobs,
     )
     table = _markdown_table(rows)
     _say(args, table)
@@ -987,6 +989,22 @@ def _positive(text: str) -> float:
     if not (math.isfinite(value) and value > 0.0):
         raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
     return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
+def _available_cpus() -> int:
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -1142,6 +1160,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--record", metavar="FILE", help="markdown file to record the table in")
     bench.add_argument("--dpi", type=_positive, default=100.0, help="figure resolution")
     bench.add_argument("--no-figures", action="store_true", help="table only")
+    bench.add_argument(
+        "--jobs",
+        type=_count,
+        default=_available_cpus(),
+        help="worker processes for the flights (default: the CPUs available; 1 = this process)",
+    )
     bench.set_defaults(run=_cmd_benchmark_ftc)
     return parser
 

@@ -48,3 +48,55 @@ def test_closed_loop_demo_recovers(tmp_path, capsys):
     assert (tmp_path / "closed_loop.png").exists()
     loss = float(out.split("altitude loss ")[1].split(" m")[0])
     assert loss < 3.0
+
+
+def _flown(jobs):
+    from quadsim.scenarios import QUICK_SCENARIOS, run_benchmark
+
+    flights = []
+    scenarios = tuple(s for s in QUICK_SCENARIOS if s.name in ("hover", "rotor_loss_0ms"))
+    rows = run_benchmark(
+        ("cascade", "ftc"),
+        scenarios,
+        duration_scale=0.1,
+        on_result=lambda scenario, name, res: flights.append((scenario.name, name, res)),
+        jobs=jobs,
+    )
+    return rows, flights
+
+
+def test_parallel_flights_give_the_serial_table_and_trajectories():
+    serial_rows, serial = _flown(1)
+    parallel_rows, parallel = _flown(2)
+    assert parallel_rows == serial_rows
+    assert [f[:2] for f in parallel] == [f[:2] for f in serial]
+    assert [f[:2] for f in serial] == [
+        ("hover", "cascade"),
+        ("rotor_loss_0ms", "cascade"),
+        ("rotor_loss_0ms", "ftc"),
+    ]
+    for (_, _, a), (_, _, b) in zip(serial, parallel, strict=True):
+        assert a.states.tobytes() == b.states.tobytes()
+        assert a.omega_sq.tobytes() == b.omega_sq.tobytes()
+
+
+def test_bad_jobs_are_refused():
+    import dataclasses
+
+    from quadsim.scenarios import SCENARIOS, run_benchmark
+
+    for jobs in (0, -1, 1.5, True, "2"):
+        with pytest.raises(ValueError, match=r"jobs must be an integer >= 1, got"):
+            run_benchmark(("cascade",), SCENARIOS[:1], jobs=jobs)
+    mine = dataclasses.replace(SCENARIOS[0], name="my_hover")
+    with pytest.raises(
+        ValueError, match=r"jobs > 1 flies only the scenarios of SCENARIOS, got \['my_hover'\]"
+    ):
+        run_benchmark(("cascade",), (mine,), jobs=2)
+
+
+def test_cli_jobs_must_be_a_whole_number(tmp_path, capsys):
+    for text in ("0", "two"):
+        code = main(["benchmark-ftc", "--quick", "--jobs", text, "--out", str(tmp_path)])
+        assert code == ExitCode.USAGE
+        assert "--jobs" in capsys.readouterr().err

@@ -7,7 +7,9 @@ experiments (vehicles, fault times and metrics differ). :data:`SCENARIOS` lists 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import multiprocessing
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from functools import partial
 from typing import Any
@@ -248,6 +250,44 @@ def _metric(scenario: Scenario, res: SimulationResult, scale: float) -> np.ndarr
     return res.time[np.minimum(last, len(res.time) - 1)]
 
 
+def _flight_row(scenario: Scenario, name: str, res: SimulationResult, scale: float) -> dict:
+    values = _metric(scenario, res, scale)
+    worst = float(np.max(values))
+    passed = bool(worst < scenario.threshold and not res.failed.any())
+    unit = "s" if scenario.metric == "settling" else "m"
+    return {
+        "scenario": scenario.name,
+        "controller": name,
+        "metric": scenario.metric.replace("_", " "),
+        "worst": f"{worst:.3g} {unit}" if worst < 1e3 else "diverged",
+        "threshold": f"{scenario.threshold:g} {unit}",
+        "pass": "yes" if passed else "no",
+        "failed": f"{int(res.failed.sum())}/{scenario.n_vehicles}",
+        "source": scenario.source,
+    }
+
+
+def _fly(scenario: Scenario, name: str, duration_scale: float, dt: float) -> SimulationResult:
+    n = scenario.n_vehicles
+    step = 0.02 if name == "nmpc" else dt
+    vehicle = scenario.vehicle()
+    spec = make_controller(name, vehicle, step)
+    x0 = (scenario.x0 or _at_rest)(n)
+    return simulate(
+        vehicle, spec, scenario.trajectory, x0, scenario.duration * duration_scale,
+        step, profiles=scenario.profiles(n), detection_delay=scenario.detection_delay,
+    )  # fmt: skip
+
+
+def _fly_registered(task: tuple[str, str, float, float]) -> SimulationResult:
+    """One flight in a worker process: the scenario is looked up by name in :data:`SCENARIOS`."""
+    scenario_name, name, duration_scale, dt = task
+    return _fly(_REGISTERED[scenario_name], name, duration_scale, dt)
+
+
+_REGISTERED = {scenario.name: scenario for scenario in SCENARIOS}
+
+
 def run_benchmark(
     controllers: tuple[str, ...] = CONTROLLERS,
     scenarios: tuple[Scenario, ...] = SCENARIOS,
@@ -255,6 +295,7 @@ def run_benchmark(
     duration_scale: float = 1.0,
     dt: float = _DT,
     on_result: Callable[[Scenario, str, SimulationResult], Any] | None = None,
+    jobs: int = 1,
 ) -> list[dict[str, str]]:
     """Fly every controller on every scenario; one table row per pair.
 
@@ -269,7 +310,13 @@ def run_benchmark(
     dt : float
         Control period, s.
     on_result : callable, optional
-        ``on_result(scenario, controller, result)`` after each flight (for plots).
+        ``on_result(scenario, controller, result)`` after each flight (for plots), in table
+        order whatever ``jobs`` is.
+    jobs : int
+        Worker processes (>= 1). With more than one, the flights run in that many spawned
+        processes; every scenario must then be one of :data:`SCENARIOS` (looked up by name in
+        the workers). Each flight is seeded on its own, so the table is the same for any
+        ``jobs``.
 
     Returns
     -------
@@ -277,41 +324,48 @@ def run_benchmark(
         Keys ``scenario, controller, metric, value, threshold, pass, failed, source``. The
         fault-tolerant controller is flown only where a rotor is lost (elsewhere it is the
         cascade), the NMPC only on scenarios with one vehicle.
+
+    Raises
+    ------
+    ValueError
+        If ``jobs`` is not an integer >= 1, or ``jobs > 1`` with a scenario that is not one of
+        :data:`SCENARIOS`.
     """
-    rows = []
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
+    flights = []
     for scenario in scenarios:
-        vehicle = scenario.vehicle()
-        n = scenario.n_vehicles
         has_loss = scenario.detection_delay is not None
         for name in controllers:
             if (name == "ftc") != has_loss and not (name == "cascade" and has_loss):
                 continue
-            if name == "nmpc" and n != 1:
+            if name == "nmpc" and scenario.n_vehicles != 1:
                 continue
-            spec = make_controller(name, vehicle, 0.02 if name == "nmpc" else dt)
-            x0 = (scenario.x0 or _at_rest)(n)
-            duration = scenario.duration * duration_scale
-            res = simulate(
-                vehicle, spec, scenario.trajectory, x0, duration,
-                0.02 if name == "nmpc" else dt, profiles=scenario.profiles(n),
-                detection_delay=scenario.detection_delay,
-            )  # fmt: skip
-            values = _metric(scenario, res, duration_scale)
-            worst = float(np.max(values))
-            passed = bool(worst < scenario.threshold and not res.failed.any())
-            unit = "s" if scenario.metric == "settling" else "m"
-            rows.append(
-                {
-                    "scenario": scenario.name,
-                    "controller": name,
-                    "metric": scenario.metric.replace("_", " "),
-                    "worst": f"{worst:.3g} {unit}" if worst < 1e3 else "diverged",
-                    "threshold": f"{scenario.threshold:g} {unit}",
-                    "pass": "yes" if passed else "no",
-                    "failed": f"{int(res.failed.sum())}/{n}",
-                    "source": scenario.source,
-                }
-            )
-            if on_result is not None:
-                on_result(scenario, name, res)
+            flights.append((scenario, name))
+    if jobs == 1:
+        results = (_fly(scenario, name, duration_scale, dt) for scenario, name in flights)
+        return _collect(flights, results, duration_scale, on_result)
+    unknown = [s.name for s, _ in flights if _REGISTERED.get(s.name) is not s]
+    if unknown:
+        raise ValueError(
+            f"jobs > 1 flies only the scenarios of SCENARIOS, got {sorted(set(unknown))}; "
+            "use jobs=1 for others"
+        )
+    tasks = [(scenario.name, name, duration_scale, dt) for scenario, name in flights]
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks) or 1), mp_context=context) as pool:
+        return _collect(flights, pool.map(_fly_registered, tasks), duration_scale, on_result)
+
+
+def _collect(
+    flights: list[tuple[Scenario, str]],
+    results: Iterable[SimulationResult],
+    duration_scale: float,
+    on_result: Callable[[Scenario, str, SimulationResult], Any] | None,
+) -> list[dict[str, str]]:
+    rows = []
+    for (scenario, name), res in zip(flights, results, strict=True):
+        rows.append(_flight_row(scenario, name, res, duration_scale))
+        if on_result is not None:
+            on_result(scenario, name, res)
     return rows
