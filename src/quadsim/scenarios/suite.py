@@ -342,7 +342,7 @@ def run_benchmark(
             if name == "nmpc" and scenario.n_vehicles != 1:
                 continue
             flights.append((scenario, name))
-    if jobs == 1:
+    if jobs == 1 or not flights:
         results = (_fly(scenario, name, duration_scale, dt) for scenario, name in flights)
         return _collect(flights, results, duration_scale, on_result)
     unknown = [s.name for s, _ in flights if _REGISTERED.get(s.name) is not s]
@@ -353,7 +353,7 @@ def run_benchmark(
         )
     tasks = [(scenario.name, name, duration_scale, dt) for scenario, name in flights]
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks) or 1), mp_context=context) as pool:
+    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=context) as pool:
         return _collect(flights, pool.map(_fly_registered, tasks), duration_scale, on_result)
 
 
