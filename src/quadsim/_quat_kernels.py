@@ -26,6 +26,7 @@ from quadsim.dynamics.quaternion import QUATERNION_STATE_INDEX, quaternion_rhs
 
 __all__ = [
     "QUAT_WORK_ROWS",
+    "finish_quaternion_step",
     "normalize_quaternion_into",
     "quat_advance_rotor_piece",
     "quat_rhs_into",
@@ -106,11 +107,11 @@ def quat_step_into(states, controls, k, u, dt, p, method, work):
         controls[k, i] = u[i]
     out = states[k + 1]
     _advance(states[k], controls[k], dt, p, method, out, work)
-    return _finish(out)
+    return finish_quaternion_step(out)
 
 
 @njit(cache=True, nogil=True)
-def _finish(out):
+def finish_quaternion_step(out):
     """Status of a step's result ``out`` (13,), renormalising its quaternion when finite."""
     for i in range(_N_STATE):
         if not np.isfinite(out[i]):
@@ -145,7 +146,7 @@ def quat_advance_rotor_piece(x, omega_sq, t_a, t_b, p, mix, d, method, out, work
         _rotor_rhs_into(x, omega_sq, t_a, p, mix, d, k1, u, omega_sq_eff)
         for i in range(_N_STATE):
             out[i] = x[i] + h * k1[i]
-        return _finish(out)
+        return finish_quaternion_step(out)
     k2 = work[1]
     k3 = work[2]
     k4 = work[3]
@@ -164,4 +165,4 @@ def quat_advance_rotor_piece(x, omega_sq, t_a, t_b, p, mix, d, method, out, work
     sixth = h / 6.0
     for i in range(_N_STATE):
         out[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    return _finish(out)
+    return finish_quaternion_step(out)

@@ -54,7 +54,7 @@ def _advance_vehicles(x, u, params, dt, method, n_steps, status, steps_done, his
             if status[i] == _kernels.STATUS_OK:
                 _quat_kernels._advance(x[i], u[step if per_step else 0, i], dt, p, method, out,
                                        work)  # fmt: skip
-                result = _quat_kernels._finish(out)
+                result = _quat_kernels.finish_quaternion_step(out)
                 if result == _kernels.STATUS_OK:
                     x[i] = out
                     steps_done[i] += 1

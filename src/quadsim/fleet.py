@@ -1,28 +1,34 @@
 """``Fleet``: N vehicles stepped with rotor commands and damage, as N single envs would be.
 
 Used by the native vector envs and by :class:`~quadsim.BatchQuadrotor` in its rotor/damage
-mode. See :class:`Fleet`.
+mode. Every option of the vehicle composes here as in the single env: the kernels come from
+:func:`quadsim.kernel_table.vehicle_kernels` (the env's own choice, handed over by
+:meth:`Fleet.from_env`), so a fleet of N is N single envs, bit for bit.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
 
-from quadsim import _batch_kernels, _kernels
+from quadsim import _batch_kernels, _kernels, _vehicle_kernels
+from quadsim.aero import EXTERNAL_SIZE
 from quadsim.damage.profile import DamageProfile
+from quadsim.integrators import Integrator
+from quadsim.kernel_table import FAST_STEPS, VehicleKernels, vehicle_kernels
 from quadsim.rotor_path import RotorPath
 from quadsim.saturation import (
     STRATEGY_CLIP,
     commands_to_rotors_strategy_batch,
     commands_to_rotors_strategy_serial,
 )
-from quadsim.state import CONTROL_SIZE, STATE_SIZE
+from quadsim.state import CONTROL_SIZE
 
 __all__ = ["Fleet"]
 
-_EMPTY_HISTORY = np.empty((0, 0, STATE_SIZE))
+_EMPTY_HISTORY = np.empty((0, 0, 12))
 
 
 class Fleet:
@@ -56,6 +62,14 @@ class Fleet:
     strategy : int
         Saturation strategy id of :mod:`quadsim.saturation` (virtual commands only); default
         the element-wise clip.
+    kernels : VehicleKernels, optional
+        The compiled step (:func:`quadsim.kernel_table.vehicle_kernels`); default the spec's
+        Euler model with instant rotors and no aerodynamic terms.
+    motor : MotorLag, optional
+        The motor lag whose packed form is ``kernels.lag`` (its speed limits clip the rotor
+        command), with ``spin`` (n,) and the start speeds ``omega0`` (n,), rad/s.
+    turbulence : DrydenTurbulence, optional
+        Each vehicle draws its own series from the seed given to :meth:`reset`.
 
     The caller validates everything; this class trusts its input.
     """
@@ -73,6 +87,11 @@ class Fleet:
         callback: Any = None,
         t0: float = 0.0,
         strategy: int = STRATEGY_CLIP,
+        kernels: VehicleKernels | None = None,
+        motor: Any = None,
+        spin: np.ndarray | None = None,
+        omega0: np.ndarray | None = None,
+        turbulence: Any = None,
     ) -> None:
         self.n = n
         self.dt = dt
@@ -85,23 +104,48 @@ class Fleet:
         self.method = method
         self.params = np.ascontiguousarray(params)
         self.n_rotors = allocator.n_rotors
-        num_envs = n
-        self.x = np.empty((num_envs, STATE_SIZE))
-        self.k = np.zeros(num_envs, dtype=np.int64)
-        self.paths = [RotorPath(self.n_rotors, callback) for _ in range(num_envs)]
-        self.damage = np.empty((num_envs, _kernels.DAMAGE_ROWS, self.n_rotors))
-        self.active = np.zeros(num_envs, dtype=bool)
-        self.healthy = np.ones(num_envs, dtype=bool)
-        self.next_time = np.full(num_envs, np.inf)
-        self.w2 = np.empty((num_envs, self.n_rotors))
-        self.w2_sat = np.empty((num_envs, self.n_rotors))
-        self.flags = np.empty(num_envs, dtype=np.int64)
+        if kernels is None:
+            integrator = Integrator.EULER if method == _kernels.METHOD_EULER else Integrator.RK4
+            kernels = vehicle_kernels(attitude="euler", integrator=integrator, aero=None, lag=None)
+        self.kernels = kernels
+        self._simd = kernels.fast is FAST_STEPS[("euler", False)]
+        self.motor = motor
+        self.spin = np.zeros(self.n_rotors) if spin is None else np.ascontiguousarray(spin)
+        self.omega0 = np.zeros(self.n_rotors) if omega0 is None else omega0
+        self.turbulence = turbulence
+        self._generators: list[Any] = [None] * n
+        self.x = np.empty((n, kernels.state_size))
+        self.rotor_speed = np.zeros((n, self.n_rotors))
+        self.ext = np.zeros((n, EXTERNAL_SIZE))
+        self.k = np.zeros(n, dtype=np.int64)
+        self.paths = [RotorPath(self.n_rotors, callback, kernels, self.ext[i]) for i in range(n)]
+        self.damage = np.empty((n, _kernels.DAMAGE_ROWS, self.n_rotors))
+        self.active = np.zeros(n, dtype=bool)
+        self.healthy = np.ones(n, dtype=bool)
+        self.next_time = np.full(n, np.inf)
+        self.w2 = np.empty((n, self.n_rotors))
+        self.w2_sat = np.empty((n, self.n_rotors))
+        self.flags = np.empty(n, dtype=np.int64)
 
-    def reset(self, index: int, x0: np.ndarray, profile: DamageProfile | None) -> None:
-        """Start sub-env ``index`` again at ``x0`` with ``profile`` (validated first)."""
+    def reset(
+        self,
+        index: int,
+        x0: np.ndarray,
+        profile: DamageProfile | None,
+        turbulence_seed: int | None = None,
+    ) -> None:
+        """Start sub-env ``index`` again at ``x0`` with ``profile`` (validated first).
+
+        ``turbulence_seed`` seeds this vehicle's turbulence series for the episode (as the
+        single env draws it from its generator at reset); needed when the fleet has turbulence.
+        """
         self.paths[index].reset(profile)
         self.x[index] = x0
         self.k[index] = 0
+        self.rotor_speed[index] = self.omega0
+        if self.turbulence is not None:
+            series = dataclasses.replace(self.turbulence, seed=turbulence_seed)
+            self._generators[index] = series.generator(self.dt)
         self._sync(index)
 
     def _sync(self, i: int) -> None:
@@ -148,23 +192,56 @@ class Fleet:
     def _params_of(self, i: int) -> np.ndarray:
         return self.params[i] if self.params.shape[0] > 1 else self.params[0]
 
-    def _advance(
-        self, x: np.ndarray, u: np.ndarray, status: np.ndarray, done: np.ndarray, rows: Any
-    ) -> None:
-        """One fast-path step of ``x`` (the vehicles ``rows``; virtual controls (1, m, 4))."""
+    def _advance(self, x: np.ndarray, u: np.ndarray, status: np.ndarray, rows: Any) -> None:
+        """One SIMD fast-path step of ``x`` (the vehicles ``rows``; virtual controls (1, m, 4))."""
         params = self.params if self.params.shape[0] == 1 else self.params[rows]
         many = x.shape[0] > _batch_kernels.CHUNK
         kernel = _batch_kernels.advance_batch if many else _batch_kernels.advance_batch_serial
+        done = np.zeros(x.shape[0], dtype=np.int64)
         kernel(x, u, params, self.dt, self.method, 1, status, done, _EMPTY_HISTORY)
+
+    def _fast(self, virtual, direct, t_prev, out, status, u_eff, w2_eff) -> None:
+        """Advance the vehicles ``direct`` by the fast step: their command delivered as it is."""
+        n = self.n
+        kern = self.kernels
+        if not self._simd:
+            rows = np.flatnonzero(direct)
+            _vehicle_kernels.fast_steps_batch(
+                rows, self.x, virtual, t_prev, self.dt, self.params, kern.method,
+                kern.quaternion, kern.aero_on, kern.aero, self.ext, out, status,
+            )  # fmt: skip
+        elif direct.all():
+            # Every sub-env on the SIMD path: no gathering, the kernel works on a copy.
+            out[...] = self.x
+            self._advance(out, virtual.reshape(1, n, CONTROL_SIZE), status, slice(None))
+        else:
+            idx = np.flatnonzero(direct)
+            xs = np.ascontiguousarray(self.x[idx])
+            us = np.ascontiguousarray(virtual[idx]).reshape(1, idx.size, CONTROL_SIZE)
+            st = np.zeros(idx.size, dtype=np.int8)
+            self._advance(xs, us, st, idx)
+            out[idx] = xs
+            status[idx] = st
+        u_eff[direct] = virtual[direct]
+        w2_eff[direct] = self.w2[direct]
+
+    def _rotor_commands(self) -> np.ndarray:
+        """Return the held rotor commands: speeds squared, or clipped speeds (motor lag), rad/s."""
+        if self.motor is None:
+            return self.w2_sat
+        speeds = np.sqrt(np.maximum(self.w2_sat, 0.0))
+        return np.clip(speeds, self.motor.omega_min, self.motor.omega_max)
 
     def step(self, virtual: np.ndarray, stepped: np.ndarray) -> dict[str, Any]:
         """Advance the sub-envs where ``stepped`` is True by one step of ``dt``.
 
         ``virtual`` (N, 4) are the commands (virtual or rotor, per the action mode). Returns
-        per-env arrays: ``status``, ``u_eff``, ``w2_eff``, ``saturated``, ``mu_end``, ``fired``
-        (a dict index -> list of events), ``active`` (damage on).
+        per-env arrays: ``status``, ``u_eff``, ``w2_eff``, ``saturated``, ``mu_end``,
+        ``rotor_speed`` (speeds at the end, motor lag only), ``fired`` (a dict index -> list
+        of events), ``active`` (damage on), ``t_next``.
         """
         n = self.n
+        kern = self.kernels
         saturated = self.commands(virtual)
         t_prev = self.t0 + self.k * self.dt
         t_next = self.t0 + (self.k + 1) * self.dt
@@ -178,51 +255,41 @@ class Fleet:
             if c:
                 cuts[i] = c
             self._sync(i)
+        if self.turbulence is not None:
+            for i in np.flatnonzero(stepped):
+                self.ext[i, 6:9] = self._generators[i].next()
         no_cuts = np.ones(n, dtype=bool)
         no_cuts[list(cuts)] = False
         direct = stepped & self.healthy & ~saturated & no_cuts
-        if not self.virtual:
+        if not self.virtual or kern.fast is None:
             direct[:] = False
         rotor = stepped & ~direct & no_cuts
 
         status = np.zeros(n, dtype=np.int8)
-        if direct.all():
-            # Every sub-env on the fast path: no gathering, the kernel works in place on a copy.
-            out = self.x.copy()
-            done = np.zeros(n, dtype=np.int64)
-            self._advance(out, virtual.reshape(1, n, CONTROL_SIZE), status, done, slice(None))
-            u_eff = virtual.copy()
-            w2_eff = self.w2.copy()
-        else:
-            out = self.x.copy()
-            u_eff = np.zeros((n, CONTROL_SIZE))
-            w2_eff = np.zeros((n, self.n_rotors))
-            if direct.any():
-                idx = np.flatnonzero(direct)
-                xs = np.ascontiguousarray(self.x[idx])
-                us = np.ascontiguousarray(virtual[idx]).reshape(1, idx.size, CONTROL_SIZE)
-                st = np.zeros(idx.size, dtype=np.int8)
-                self._advance(xs, us, st, np.zeros(idx.size, dtype=np.int64), idx)
-                out[idx] = xs
-                status[idx] = st
-                u_eff[idx] = virtual[idx]
-                w2_eff[idx] = self.w2[idx]
+        out = self.x.copy()
+        u_eff = np.zeros((n, CONTROL_SIZE))
+        w2_eff = np.zeros((n, self.n_rotors))
+        if direct.any():
+            self._fast(virtual, direct, t_prev, out, status, u_eff, w2_eff)
+        command = self._rotor_commands()
         if rotor.any():
-            rows = np.flatnonzero(rotor)
-            _batch_kernels.advance_rotor_batch(
-                self.x, self.w2_sat, t_prev, t_next, self.params, self.mix, self.damage,
-                self.method, rows, out, status, w2_eff, u_eff,
+            _vehicle_kernels.vehicle_steps_batch(
+                np.flatnonzero(rotor), self.x, self.rotor_speed, command, t_prev, self.dt,
+                self.params, kern.method, kern.quaternion, kern.aero_on, kern.aero, self.ext,
+                kern.lag, self.mix, self.spin, self.damage, out, status, w2_eff, u_eff,
             )  # fmt: skip
-        work = np.empty((5, STATE_SIZE))
+        work = kern.new_work()
         u_work = np.empty(CONTROL_SIZE)
         for i, c in cuts.items():
             path = self.paths[i]
-            _kernels.effective_mix_into(
-                self.w2_sat[i], t_prev[i], self.mix, path.rows, w2_eff[i], u_eff[i]
-            )
+            _vehicle_kernels.delivered_into(
+                self.rotor_speed[i], command[i], t_prev[i], 0.0, kern.lag, self.mix, path.rows,
+                w2_eff[i], u_eff[i],
+            )  # fmt: skip
             st, f = path.integrate(
-                self.x[i], out[i], self.w2_sat[i], float(t_prev[i]), float(t_next[i]), c,
-                self._params_of(i), self.mix, self.method, work, u_work,
+                self.x[i], out[i], self.rotor_speed[i], command[i], float(t_prev[i]),
+                float(t_next[i]), self.dt, c, self._params_of(i), self.mix, self.spin, work,
+                u_work,
             )  # fmt: skip
             status[i] = st
             if f:
@@ -237,6 +304,13 @@ class Fleet:
         if active.any():
             _batch_kernels.effectiveness_rows(self.damage, t_next, np.flatnonzero(active), mu_end)
         ok = stepped & (status == _kernels.STATUS_OK)
+        speeds = None
+        if self.motor is not None:
+            speeds = self.rotor_speed.copy()
+            _vehicle_kernels.rotor_speeds_batch(
+                np.flatnonzero(stepped), self.rotor_speed, command, self.dt, kern.lag, speeds
+            )
+            self.rotor_speed[ok] = speeds[ok]
         if ok.all():
             self.x = out
             self.k += 1
@@ -249,6 +323,7 @@ class Fleet:
             "w2_eff": w2_eff,
             "saturated": saturated,
             "mu_end": mu_end,
+            "rotor_speed": speeds,
             "fired": fired,
             "active": active,
             "t_next": t_next,
@@ -258,16 +333,21 @@ class Fleet:
     def from_env(cls, n: int, env: Any, callback: Any) -> Fleet:
         """Build a fleet of ``n`` copies of a :class:`~quadsim.NonlinearQuadrotorEnv`'s vehicle.
 
-        Raises ``ValueError`` for an env with believed damage (``believed_damage_profile`` or
-        ``detection_delay``), which the fleet does not model.
+        Every option of the env comes along (its kernels, motor lag, aerodynamic terms and
+        turbulence, attitude); believed damage (``believed_damage_profile``,
+        ``detection_delay``) is refused by name, as the fleet has no belief bookkeeping.
         """
         if env._belief_path is not None:
             raise ValueError(
                 "believed damage (believed_damage_profile, detection_delay) is not supported by "
                 "the fleet / vector env; got an env with one"
             )
+        motor = env.motor
+        turbulence = None if env._aero is None else env._aero.turbulence
         return cls(
             n, dt=env.dt, method=env._method_id, params=env.params.as_array().reshape(1, -1),
             allocator=env.allocator, omega_bounds=env.omega_bounds, virtual=env._virtual,
-            callback=callback, strategy=env._strategy_id,
+            callback=callback, strategy=env._strategy_id, kernels=env._kernels, motor=motor,
+            spin=env._spin, omega0=None if motor is None else env._omega0,
+            turbulence=turbulence,
         )  # fmt: skip

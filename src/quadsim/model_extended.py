@@ -11,22 +11,23 @@ the motor on.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from enum import Enum
 from typing import Any
 
 import numpy as np
 
-from quadsim import _ext_kernels, _kernels, _rotor_kernels
+from quadsim import _ext_kernels, _kernels, _vehicle_kernels
 from quadsim._validation import as_finite_vector, check_choice, check_nonnegative
 from quadsim.aero import EXTERNAL_SIZE, AeroOptions
 from quadsim.airframes import resolve_airframe, rotor_defaults
 from quadsim.allocation import XConfigAllocator
+from quadsim.integrators import Integrator
+from quadsim.kernel_table import healthy_damage_rows, vehicle_kernels
 from quadsim.model import NonlinearQuadrotor
 from quadsim.params import QuadrotorParameters
 from quadsim.rotors import BatterySag, MotorLag
-from quadsim.state import CONTROL_SIZE, STATE_SIZE
+from quadsim.state import CONTROL_SIZE
 
 __all__ = ["ExtendedQuadrotor", "RotorCommand"]
 
@@ -200,9 +201,17 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
         self._unmix = np.ascontiguousarray(allocator.matrix_inverse)
         self._spin = np.ascontiguousarray(allocator.rotor_spin, dtype=np.float64)
         inertia = check_nonnegative(rotor_inertia, "rotor_inertia")
-        substeps = max(1, math.ceil(self.dt / motor.tau - 1e-9))
-        self._lag = np.array([motor.tau, motor.rate_max, inertia, substeps])
-        self._lag_work = np.empty((6, STATE_SIZE))
+        # External force and torque (run_step's force_b, torque_b) enter through the aero
+        # right-hand side, so it is on whatever terms are set.
+        self._kernels = vehicle_kernels(
+            attitude="euler",
+            integrator=Integrator(self.integrator),
+            aero=self._aero_array,
+            lag=np.array([motor.tau, motor.rate_max, inertia, 0.0]),
+        )
+        self._healthy_rows = healthy_damage_rows(n)
+        self._omega_sq_eff = np.empty(n)
+        self._lag_work = self._kernels.new_work()
         self._omega0 = omega0
         self._u_stage = np.empty(CONTROL_SIZE)
         capacity = self._controls.shape[0]
@@ -350,11 +359,24 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
         if self._turbulence is not None:
             ext[6:9] = self._turbulence.next()
         self._rotor_cmds[k] = omega_cmd
-        status = _rotor_kernels.lag_step_into(
-            self._states, self._rotor_states, self._controls, k, omega_cmd, self.time, self.dt,
-            self._param_array, self._method_id, self._aero_array, ext, self._lag, self._mix,
-            self._spin, self._lag_work, self._u_stage,
+        kern = self._kernels
+        omega0 = self._rotor_states[k]
+        t = self.time
+        u = self._u_stage
+        _vehicle_kernels.delivered_into(
+            omega0, omega_cmd, t, 0.0, kern.lag, self._mix, self._healthy_rows,
+            self._omega_sq_eff, u,
         )  # fmt: skip
+        self._controls[k] = u
+        status = kern.piece(
+            self._states[k], omega0, omega_cmd, t, t, self.dt,
+            self._param_array, self._method_id, False, True, kern.aero, ext, kern.lag,
+            self._mix, self._spin, self._healthy_rows, self._states[k + 1], self._lag_work, u,
+            self._omega_sq_eff,
+        )  # fmt: skip
+        _vehicle_kernels.rotor_speeds_into(
+            omega0, omega_cmd, self.dt, kern.lag, self._rotor_states[k + 1]
+        )
         if status != _kernels.STATUS_OK:
             self._raise_for(status, self._controls[k].copy())
         soc = self._soc[k]

@@ -2,10 +2,11 @@
 
 A step of a damaged vehicle: fire the events due at its start, split it at the event times
 inside it, integrate each piece with ``mu(t)`` at every stage
-(:func:`quadsim._kernels.advance_rotor_piece`), fire the events at each split point and at its
-end. :class:`RotorPath` holds what that needs between steps: the
-:class:`~quadsim.damage.RotorDamageManager` (which events fire when, and the log) and the
-closed-form decay parameters in the layout the kernels read (:data:`quadsim._kernels.DAMAGE_ROWS`).
+(:func:`quadsim._vehicle_kernels.vehicle_piece`, chosen by :mod:`quadsim.kernel_table`), fire
+the events at each split point and at its end. :class:`RotorPath` holds what that needs between
+steps: the :class:`~quadsim.damage.RotorDamageManager` (which events fire when, and the log)
+and the closed-form decay parameters in the layout the kernels read
+(:data:`quadsim._kernels.DAMAGE_ROWS`).
 """
 
 from __future__ import annotations
@@ -16,10 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from quadsim import _ext_kernels, _kernels, _quat_kernels
+from quadsim import _kernels
 from quadsim.damage.events import DamageEvent
 from quadsim.damage.manager import RotorDamageManager
 from quadsim.damage.profile import DamageProfile
+from quadsim.kernel_table import VehicleKernels
 
 __all__ = ["NO_DAMAGE", "RotorPath"]
 
@@ -38,17 +40,21 @@ class RotorPath:
         ``callback(event, snapshot)`` once per fired event, after it is applied.
     """
 
-    def __init__(self, n_rotors: int, callback: Callable[[Any, Any], None] | None = None) -> None:
+    def __init__(
+        self,
+        n_rotors: int,
+        callback: Callable[[Any, Any], None] | None = None,
+        kernels: VehicleKernels | None = None,
+        external: np.ndarray | None = None,
+    ) -> None:
         self.manager = RotorDamageManager(None, n_rotors=n_rotors)
         self._callback = callback
         self._n_rotors = n_rotors
         self.rows = np.empty((_kernels.DAMAGE_ROWS, n_rotors))
-        self.aero: tuple[np.ndarray, np.ndarray] | None = None
-        """Opt-in terms for the pieces: ``(packed terms, per-step inputs)`` of
-        :mod:`quadsim.aero`, read by reference at each step; ``None`` for the spec's model."""
-        self.quaternion = False
-        """Integrate the 13-state quaternion model (:func:`quadsim._quat_kernels.
-        quat_advance_rotor_piece`) instead of the Euler one (no aero terms then)."""
+        self.kernels = kernels
+        """The vehicle's compiled step (:func:`quadsim.kernel_table.vehicle_kernels`)."""
+        self.external = external
+        """The vehicle's per-step inputs of :mod:`quadsim.aero`, read by reference."""
         self._mix_scratch = np.empty(n_rotors)
         self.reset(None)
 
@@ -101,49 +107,46 @@ class RotorPath:
         self,
         x_prev: np.ndarray,
         out: np.ndarray,
-        omega_sq_sat: np.ndarray,
+        omega0: np.ndarray,
+        command: np.ndarray,
         t_prev: float,
         t_next: float,
+        dt: float,
         cuts: list[float],
         params: np.ndarray,
         mix: np.ndarray,
-        method: int,
+        spin: np.ndarray,
         work: np.ndarray,
         u_work: np.ndarray,
     ) -> tuple[int, list[DamageEvent]]:
-        """Integrate ``[t_prev, t_next]`` into ``out``, split at ``cuts``; fire events at cuts.
+        """Integrate ``[t_prev, t_next]`` (``dt`` s long) into ``out``, split at ``cuts``.
 
-        Returns the kernel status and the events fired at the cuts.
+        ``command`` is the held saturated rotor command (speeds squared, or speeds with the
+        motor lag, whose speeds are ``omega0`` at ``t_prev``). Returns the kernel status and the
+        events fired at the cuts.
         """
         fired: list[DamageEvent] = []
         x_a, t_a = x_prev, t_prev
+        args = (omega0, command, t_prev, params, mix, spin, work, u_work)
         for t_b in cuts:
             piece = np.empty_like(x_prev)
-            status = self._piece(x_a, omega_sq_sat, t_a, t_b, params, mix, method, piece, work,
-                                 u_work)  # fmt: skip
+            status = self._piece(x_a, t_a, t_b - t_a, piece, *args)
             if status != _kernels.STATUS_OK:
                 return status, fired
             fired += self._fire(t_b, t_a)
             x_a, t_a = piece, t_b
-        status = self._piece(x_a, omega_sq_sat, t_a, t_next, params, mix, method, out, work,
-                             u_work)  # fmt: skip
-        return status, fired
+        # A whole step is h = dt exactly (the arithmetic of every front-end's step).
+        h_last = dt if not cuts else t_next - t_a
+        return self._piece(x_a, t_a, h_last, out, *args), fired
 
-    def _piece(self, x_a, omega_sq_sat, t_a, t_b, params, mix, method, out, work, u_work) -> int:
-        """One piece: the spec's kernel, the extended one (:attr:`aero`) or the quaternion one."""
-        if self.quaternion:
-            return _quat_kernels.quat_advance_rotor_piece(
-                x_a, omega_sq_sat, t_a, t_b, params, mix, self.rows, method, out, work, u_work,
-                self._mix_scratch,
-            )  # fmt: skip
-        if self.aero is None:
-            return _kernels.advance_rotor_piece(
-                x_a, omega_sq_sat, t_a, t_b, params, mix, self.rows, method, out, work, u_work
-            )
-        terms, ext = self.aero
-        return _ext_kernels.ext_advance_rotor_piece(
-            x_a, omega_sq_sat, t_a, t_b, params, mix, self.rows, method, out, work, u_work,
-            terms, ext, self._mix_scratch,
+    def _piece(self, x_a, t_a, h, out, omega0, command, t_step, params, mix, spin, work,
+               u_work) -> int:  # fmt: skip
+        """One piece of length ``h`` from ``t_a`` in the step that began at ``t_step``."""
+        kern = self.kernels
+        return kern.piece(
+            x_a, omega0, command, t_step, t_a, h, params, kern.method, kern.quaternion,
+            kern.aero_on, kern.aero, self.external, kern.lag, mix, spin, self.rows, out, work,
+            u_work, self._mix_scratch,
         )  # fmt: skip
 
     def end(self, t_next: float) -> list[DamageEvent]:
@@ -158,3 +161,11 @@ class RotorPath:
         for i in range(self._n_rotors):
             mu[i] = _kernels.effectiveness(self.rows, i, t)
         return mu
+
+    def damage_info(self, t: float) -> dict[str, np.ndarray]:
+        """Return the ``info["damage_state"]`` mapping at ``t``: ``mu``, ``tau`` (s), ``mu_floor``.
+
+        Arrays of shape (n_rotors,), new each call; a rotor that is not decaying has
+        ``tau = inf`` and ``mu_floor`` equal to its ``mu``.
+        """
+        return {"mu": self.mu_at(t), "tau": self.rows[3].copy(), "mu_floor": self.rows[2].copy()}

@@ -92,7 +92,7 @@ def test_hexacopter_flies_with_one_rotor_lost(saturation):
         assert np.all(np.abs(x[:3]) < 0.5)
         if k >= 300:
             worst_late = max(worst_late, float(np.abs(x[:3]).max()))
-    assert info["damage_state"][0] == 0.0 and info["believed_damage_state"][0] == 0.0
+    assert info["damage_state"]["mu"][0] == 0.0 and info["believed_damage_state"]["mu"][0] == 0.0
     assert worst_late < 0.05
     assert abs(x[8]) < 0.05  # yaw held too
 
@@ -125,9 +125,11 @@ def test_detection_delay_allocates_with_the_late_belief():
         believed = t_prev >= 0.25 - 1e-12
         expected_inverse = hexa.inverse_for(mu_lost) if believed else hexa.matrix_inverse
         np.testing.assert_allclose(info["omega2_cmd"], expected_inverse @ action, rtol=1e-12)
-        np.testing.assert_array_equal(info["damage_state"], mu_lost if t_prev >= 0.2 - 1e-12
+        np.testing.assert_array_equal(info["damage_state"]["mu"], mu_lost if t_prev >= 0.2 - 1e-12
                                       or k == 19 else np.ones(6))  # fmt: skip
-        assert info["believed_damage_state"][2] == (0.0 if (k + 1) * 0.01 >= 0.25 - 1e-12 else 1.0)
+        assert info["believed_damage_state"]["mu"][2] == (
+            0.0 if (k + 1) * 0.01 >= 0.25 - 1e-12 else 1.0
+        )
     assert env.believed_damage_state.mu[2] == 0.0
 
 
@@ -138,8 +140,8 @@ def test_believed_damage_profile_false_alarm_changes_the_allocation_only():
     action = np.array([14.715, 0.0, 0.0, 0.0])
     env.reset()
     _, _, _, _, info = env.step(action)
-    np.testing.assert_array_equal(info["damage_state"], np.ones(6))
-    np.testing.assert_array_equal(info["believed_damage_state"][0], 0.0)
+    np.testing.assert_array_equal(info["damage_state"]["mu"], np.ones(6))
+    np.testing.assert_array_equal(info["believed_damage_state"]["mu"][0], 0.0)
     # The believed-lost rotor is not commanded; the healthy vehicle then makes a roll torque.
     assert info["u_virtual_eff"][0] == pytest.approx(14.715, rel=1e-12)
     assert abs(info["u_virtual_eff"][1]) < 1e-12 and abs(info["u_virtual_eff"][3]) < 1e-12

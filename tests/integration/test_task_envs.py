@@ -75,7 +75,7 @@ def test_fault_recovery_applies_the_drawn_fault():
         _, _, term, _, step_info = env.step(np.zeros(4, dtype=np.float32))
         if term:
             break
-    mu = step_info["damage_state"]
+    mu = step_info["damage_state"]["mu"]
     assert mu[fault["rotor_id"]] < 1.0
     assert np.all(np.delete(mu, fault["rotor_id"]) == 1.0)
 

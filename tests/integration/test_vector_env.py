@@ -104,7 +104,7 @@ def test_partial_reset_and_options():
     for _ in range(250):  # within the episode: an autoreset would re-arm the constructor's profile
         obs, *_, info = env.step(np.tile([14.715, 0, 0, 0.0], (3, 1)))
     assert info["_damage_state"].tolist() == [False, True, False]
-    assert info["damage_state"][1, 2] < 1.0
+    assert info["damage_state"]["mu"][1, 2] < 1.0
     x0 = np.zeros((3, 12))
     x0[:, 2] = [-1.0, -2.0, -3.0]
     obs, _ = env.reset(options={"initial_state": x0, "reset_mask": np.array([True, False, True])})

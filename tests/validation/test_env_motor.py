@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from quadsim import DamageProfile, NonlinearQuadrotorEnv, RotorDamageEvent
+from quadsim import NonlinearQuadrotorEnv
 from quadsim.aero import AeroOptions, RotorDrag
 from quadsim.model_extended import ExtendedQuadrotor
 from quadsim.params import QuadrotorParameters
@@ -59,11 +59,5 @@ def test_motor_defaults_off_and_bad_combinations_are_refused():
     with pytest.raises(AttributeError, match="rotor_speed exists only with motor"):
         _ = NonlinearQuadrotorEnv(X0, 5).rotor_speed
     assert NonlinearQuadrotorEnv(X0, 5).motor is None
-    profile = DamageProfile([RotorDamageEvent(trigger_time=0.1, rotor_id=0, mu=0.5)])
-    with pytest.raises(ValueError, match="motor needs attitude='euler' and no damage_profile"):
-        NonlinearQuadrotorEnv(X0, 5, motor=MotorLag(), damage_profile=profile)
     with pytest.raises(TypeError, match="rotor_inertia needs motor"):
         NonlinearQuadrotorEnv(X0, 5, rotor_inertia=1e-5)
-    env = NonlinearQuadrotorEnv(X0, 5, motor=MotorLag())
-    with pytest.raises(ValueError, match="inject_event"):
-        env.inject_event(RotorDamageEvent(trigger_time=0.1, rotor_id=0, mu=0.5))

@@ -12,7 +12,6 @@ from quadsim import (
     QuaternionQuadrotor,
     RotorDamageEvent,
 )
-from quadsim.aero import AeroOptions, RotorDrag
 from quadsim.dynamics.quaternion import euler_state_to_quaternion_state
 from quadsim.params import QuadrotorParameters
 
@@ -98,7 +97,7 @@ def test_damage_saturation_and_rotor_paths_agree_with_the_euler_env(action_space
         _, _, term_q, _, info_q = quat_env.step(action)
         _, _, term_e, _, info_e = euler_env.step(action)
         assert not term_q and not term_e
-        np.testing.assert_array_equal(info_q["damage_state"], info_e["damage_state"])
+        np.testing.assert_array_equal(info_q["damage_state"]["mu"], info_e["damage_state"]["mu"])
         saturated += info_q["saturated"]
     assert saturated > 5
     assert quat_env.damage_log == euler_env.damage_log
@@ -108,7 +107,7 @@ def test_damage_saturation_and_rotor_paths_agree_with_the_euler_env(action_space
     )  # fmt: skip
 
 
-def test_quaternion_env_refuses_bad_states_and_aero():
+def test_quaternion_env_refuses_bad_states():
     with pytest.raises(ValueError, match="must have unit norm"):
         NonlinearQuadrotorEnv(np.r_[np.zeros(6), 1.1, 0, 0, 0, np.zeros(3)], 5,
                               attitude="quaternion")  # fmt: skip
@@ -116,10 +115,6 @@ def test_quaternion_env_refuses_bad_states_and_aero():
         NonlinearQuadrotorEnv(X0_EULER, 5, attitude="quaternion")
     with pytest.raises(ValueError, match="attitude"):
         NonlinearQuadrotorEnv(X0_EULER, 5, attitude="rodrigues")
-    with pytest.raises(ValueError, match="aero needs attitude='euler'"):
-        NonlinearQuadrotorEnv(
-            X0, 5, attitude="quaternion", aero=AeroOptions(rotor_drag=RotorDrag())
-        )
     env = NonlinearQuadrotorEnv(X0, 5, attitude="quaternion")
     with pytest.raises(ValueError, match=r"options\['initial_state'\]"):
         env.reset(options={"initial_state": X0_EULER})

@@ -20,16 +20,15 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from quadsim import _ext_kernels, _kernels, _quat_kernels, _rotor_kernels
+from quadsim import _kernels, _vehicle_kernels
 from quadsim._validation import (
     as_finite_vector,
     check_choice,
     check_nonnegative,
     check_positive,
 )
-from quadsim.aero import AERO_SIZE, EXTERNAL_SIZE, AeroOptions, active_aero
+from quadsim.aero import EXTERNAL_SIZE, AeroOptions, active_aero
 from quadsim.airframes import resolve_airframe, rotor_defaults
-from quadsim.allocation import XConfigAllocator
 from quadsim.damage.events import DamageEvent
 from quadsim.damage.manager import DamageLogEntry
 from quadsim.damage.profile import DamageProfile
@@ -39,6 +38,7 @@ from quadsim.dynamics.quaternion import QUATERNION_STATE_SIZE, quaternion_state_
 from quadsim.fault_profiles import delayed_profile
 from quadsim.frames import check_allocator, effectiveness_weighted_inverse
 from quadsim.integrators import Integrator
+from quadsim.kernel_table import METHOD_IDS, vehicle_kernels
 from quadsim.model_quaternion import QUATERNION_NORM_TOLERANCE
 from quadsim.params import QuadrotorParameters
 from quadsim.rotor_path import RotorPath
@@ -52,12 +52,17 @@ from quadsim.saturation import (
 )
 from quadsim.state import CONTROL_SIZE, STATE_INDEX, STATE_SIZE
 
-__all__ = ["ActionMode", "NonlinearQuadrotorEnv", "RewardFunction", "TerminationReason"]
+__all__ = [
+    "ActionMode",
+    "NonlinearQuadrotorEnv",
+    "RewardFunction",
+    "TerminationReason",
+    "check_initial_state",
+    "turbulence_episode_seed",
+]
 
 RewardFunction = Callable[[np.ndarray, np.ndarray, np.ndarray, dict], float]
 """``reward_fn(obs, action, next_obs, info) -> float``."""
-
-_METHOD_IDS = {Integrator.EULER: _kernels.METHOD_EULER, Integrator.RK4: _kernels.METHOD_RK4}
 
 
 class ActionMode(str, Enum):
@@ -261,7 +266,7 @@ class NonlinearQuadrotorEnv(gym.Env):
         render_mode: str | None = None,
     ) -> None:
         quaternion = check_choice(attitude, "attitude", ("euler", "quaternion")) == "quaternion"
-        x0 = _check_initial_state(initial_state, "initial_state", quaternion)
+        x0 = check_initial_state(initial_state, "initial_state", quaternion)
         if isinstance(number_time_steps, bool) or not isinstance(
             number_time_steps, int | np.integer
         ):
@@ -308,7 +313,7 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._n_steps = int(number_time_steps)
         self._dt = step
         self._integrator = method
-        self._method_id = _METHOD_IDS[method]
+        self._method_id = METHOD_IDS[method]
         self._mode = mode
         self._params = params
         self._param_array = params.as_array()
@@ -316,37 +321,37 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._mix = np.ascontiguousarray(allocator.matrix)
         self._unmix = np.ascontiguousarray(allocator.matrix_inverse)
         self._n_rotors = allocator.n_rotors
+        self._spin = np.zeros(self._n_rotors)
+        self._rotor_speed_now = np.zeros(self._n_rotors)
         self._w2_min = w_min * w_min
         self._w2_max = w_max * w_max
         self._omega_bounds = (w_min, w_max)
         self._profile = damage_profile
         self._reward_fn = reward_fn
-        self._path = RotorPath(self._n_rotors, damage_event_callback)
         self._aero = active_aero(aero)
-        if quaternion and self._aero is not None:
-            raise ValueError(
-                "aero needs attitude='euler' (the quaternion model has no aerodynamic terms); "
-                "got attitude='quaternion'"
-            )
         self._quaternion = quaternion
-        self._path.quaternion = quaternion
         self._ext = np.zeros(EXTERNAL_SIZE)
         self._turbulence = None
-        if self._aero is not None:
-            self._aero_array = self._aero.as_array()
-            self._path.aero = (self._aero_array, self._ext)
-            if self._aero.turbulence is not None:
-                self._turbulence = self._aero.turbulence.generator(step)
+        if self._aero is not None and self._aero.turbulence is not None:
+            self._turbulence = self._aero.turbulence.generator(step)
         self._strategy = strategy
         self._strategy_id = STRATEGY_IDS[strategy]
         self._belief = belief
         self._belief_path = None if belief is None else RotorPath(self._n_rotors)
         self._belief_unmix: tuple[bytes, np.ndarray] | None = None
         self._motor = None
+        lag = None
         if motor is not None or rotor_inertia != 0.0:
-            self._setup_motor(
-                motor, rotor_inertia, damage_profile is not None or belief is not None
-            )
+            lag = self._setup_motor(motor, rotor_inertia)
+        self._kernels = vehicle_kernels(
+            attitude="quaternion" if quaternion else "euler",
+            integrator=method,
+            aero=None if self._aero is None else self._aero.as_array(),
+            lag=lag,
+        )
+        self._aero_array = self._kernels.aero
+        self._fast_step = self._kernels.fast
+        self._path = RotorPath(self._n_rotors, damage_event_callback, self._kernels, self._ext)
         self._action_size = CONTROL_SIZE if mode is ActionMode.VIRTUAL else self._n_rotors
 
         size = QUATERNION_STATE_SIZE if quaternion else STATE_SIZE
@@ -360,7 +365,7 @@ class NonlinearQuadrotorEnv(gym.Env):
             high = np.full(self._n_rotors, self._w2_max)
         self.action_space = gym.spaces.Box(low, high, dtype=np.float64)
 
-        self._work = np.empty((5, size))
+        self._work = self._kernels.new_work()
         self._u_work = np.empty(CONTROL_SIZE)
         self._virtual = mode is ActionMode.VIRTUAL
         self._w2_cmd = np.empty(self._n_rotors)
@@ -371,46 +376,28 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._figure = None
         self._begin_episode(x0, damage_profile)
 
-    def _setup_motor(self, motor: Any, rotor_inertia: Any, damaged: bool) -> None:
-        """Validate the motor options and build the lag step's arrays."""
+    def _setup_motor(self, motor: Any, rotor_inertia: Any) -> np.ndarray:
+        """Validate the motor options; return the packed lag array of the kernels."""
         if not isinstance(motor, MotorLag):
             raise TypeError(
-                f"rotor_inertia needs motor=MotorLag(...); got motor of type {type(motor).__name__}"
-            )
-        if self._quaternion or damaged:
-            raise ValueError(
-                "motor needs attitude='euler' and no damage_profile, believed_damage_profile "
-                "or detection_delay (the lag kernel has no rotor damage)"
+                f"rotor_inertia needs motor=MotorLag(...) (instant rotors would have an "
+                f"impulsive acceleration torque); got motor of type {type(motor).__name__}"
             )
         allocator = self._allocator
-        if not isinstance(allocator, XConfigAllocator):
+        missing = [name for name in ("k_T", "rotor_spin") if not hasattr(allocator, name)]
+        if missing:
             raise TypeError(
-                "motor needs an XConfigAllocator (k_T and rotor spins), got "
-                f"{type(allocator).__name__}"
+                f"motor needs an allocator with k_T and rotor_spin; got "
+                f"{type(allocator).__name__} without {', '.join(missing)}"
             )
         inertia = check_nonnegative(rotor_inertia, "rotor_inertia")
-        substeps = max(1, math.ceil(self._dt / motor.tau - 1e-9))
         hover = math.sqrt(self._params.hover_thrust / (self._n_rotors * allocator.k_T))
         self._motor = motor
-        self._lag = np.array([motor.tau, motor.rate_max, inertia, substeps])
         self._spin = np.ascontiguousarray(allocator.rotor_spin, dtype=np.float64)
         self._omega0 = np.full(self._n_rotors, min(max(hover, motor.omega_min), motor.omega_max))
         self._rotor_states = np.empty((self._n_steps + 1, self._n_rotors))
-        self._lag_work = np.empty((6, STATE_SIZE))
-        self._lag_u = np.empty(CONTROL_SIZE)
-        if self._aero is None:
-            self._aero_array = np.zeros(AERO_SIZE)
-
-    def _lag_step(self, k: int, t_prev: float) -> int:
-        """One step through the motor lag from the saturated rotor commands; a status code."""
-        motor = self._motor
-        omega_cmd = np.clip(np.sqrt(np.maximum(self._w2_sat, 0.0)), motor.omega_min,
-                            motor.omega_max)  # fmt: skip
-        return _rotor_kernels.lag_step_into(
-            self._states, self._rotor_states, self._controls, k, omega_cmd, t_prev, self._dt,
-            self._param_array, self._method_id, self._aero_array, self._ext, self._lag,
-            self._mix, self._spin, self._lag_work, self._lag_u,
-        )  # fmt: skip
+        self._omega_cmd = np.empty(self._n_rotors)
+        return np.array([motor.tau, motor.rate_max, inertia, 0.0])
 
     # ------------------------------------------------------------------ episode control
     def _begin_episode(self, x0: np.ndarray, profile: DamageProfile | None) -> None:
@@ -474,7 +461,7 @@ class NonlinearQuadrotorEnv(gym.Env):
             )
         x0 = self._x0
         if "initial_state" in options:
-            x0 = _check_initial_state(
+            x0 = check_initial_state(
                 options["initial_state"], "options['initial_state']", self._quaternion
             )
         profile = self._profile
@@ -489,7 +476,7 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._begin_episode(x0, profile)
         super().reset(seed=seed)
         if self._turbulence is not None:
-            episode_seed = int(self.np_random.integers(2**63))
+            episode_seed = turbulence_episode_seed(self.np_random)
             turbulence = dataclasses.replace(self._aero.turbulence, seed=episode_seed)
             self._turbulence = turbulence.generator(self._dt)
         return self._states[0].copy(), {"time": 0.0}
@@ -499,8 +486,6 @@ class NonlinearQuadrotorEnv(gym.Env):
 
         An event whose trigger time has passed fires at the start of the next step.
         """
-        if self._motor is not None:
-            raise ValueError("inject_event: the env's motor lag has no rotor damage")
         self._path.inject(event)
 
     # ------------------------------------------------------------------ stepping
@@ -549,52 +534,63 @@ class NonlinearQuadrotorEnv(gym.Env):
             self._ext[6:9] = self._turbulence.next()
         x_prev = self._states[k]
         out = self._states[k + 1]
-        if self._motor is not None:
-            status = self._lag_step(k, t_prev)
-            u_eff = self._controls[k].copy()
-            w2_eff = self._w2_sat.copy()
-            info["rotor_speed"] = self._rotor_states[k + 1].copy()
-        elif self._virtual and not saturated and path.healthy and believed_healthy and not cuts:
-            if self._quaternion:
-                status = _quat_kernels.quat_step_into(
-                    self._states, self._controls, k, command, self._dt, self._param_array,
-                    self._method_id, self._work,
-                )  # fmt: skip
-            elif self._aero is None:
-                status = _kernels.step_into(
-                    self._states, self._controls, k, command, self._dt, self._param_array,
-                    self._method_id, self._work,
-                )  # fmt: skip
-            else:
-                status = _ext_kernels.ext_step_into(
-                    self._states, self._controls, k, command, t_prev, self._dt,
-                    self._param_array, self._method_id, self._aero_array, self._ext, self._work,
-                )  # fmt: skip
+        fast = self._fast_step
+        if (
+            fast is not None
+            and self._virtual
+            and not saturated
+            and path.healthy
+            and believed_healthy
+            and not cuts
+        ):
+            status = fast(
+                self._states, self._controls, k, command, t_prev, self._dt, self._param_array,
+                self._method_id, self._aero_array, self._ext, self._work,
+            )  # fmt: skip
             u_eff = command.copy()
             w2_eff = self._w2_cmd.copy()
         else:
+            if self._motor is None:
+                omega0, rotor_command = self._rotor_speed_now, self._w2_sat
+            else:
+                omega0, rotor_command = self._rotor_states[k], self._omega_cmd
+                motor = self._motor
+                np.sqrt(np.maximum(self._w2_sat, 0.0), out=rotor_command)
+                np.clip(rotor_command, motor.omega_min, motor.omega_max, out=rotor_command)
             w2_eff = np.empty(self._n_rotors)
             u_eff = np.empty(CONTROL_SIZE)
-            _kernels.effective_mix_into(self._w2_sat, t_prev, self._mix, path.rows, w2_eff, u_eff)
+            kern = self._kernels
+            _vehicle_kernels.delivered_into(
+                omega0, rotor_command, t_prev, 0.0, kern.lag, self._mix, path.rows, w2_eff, u_eff
+            )
             self._controls[k] = u_eff
             status, piece_fired = path.integrate(
-                x_prev, out, self._w2_sat, t_prev, t_next, cuts, self._param_array, self._mix,
-                self._method_id, self._work, self._u_work,
+                x_prev, out, omega0, rotor_command, t_prev, t_next, self._dt, cuts,
+                self._param_array,
+                self._mix, self._spin, self._work, self._u_work,
             )  # fmt: skip
             fired += piece_fired
+            if self._motor is not None:
+                _vehicle_kernels.rotor_speeds_into(
+                    omega0, rotor_command, self._dt, kern.lag, self._rotor_states[k + 1]
+                )
+                info["rotor_speed"] = self._rotor_states[k + 1].copy()
         info["u_virtual_eff"] = u_eff
         info["saturated"] = saturated
-        if path.active:
+        mu_end = None
+        if path.active or self._belief_path is not None:
             fired += path.end(t_next)
-            info["damage_state"] = path.mu_at(t_next)
+            info["damage_state"] = path.damage_info(t_next)
+            mu_end = info["damage_state"]["mu"]
+            info["rotor_effectiveness"] = mu_end.copy()
+        if path.active:
             info["omega2_cmd"] = self._w2_cmd.copy()
             info["omega2_eff"] = w2_eff
             if fired:
                 info["damage_events_triggered"] = [event.name for event in fired]
         if self._belief_path is not None:
             self._belief_path.end(t_next)
-            info["believed_damage_state"] = self._belief_path.mu_at(t_next)
-            info["damage_state"] = path.mu_at(t_next)
+            info["believed_damage_state"] = self._belief_path.damage_info(t_next)
 
         terminated = status != _kernels.STATUS_OK
         if terminated:
@@ -603,7 +599,7 @@ class NonlinearQuadrotorEnv(gym.Env):
             obs = x_prev.copy()
         else:
             self._k = k + 1
-            self._mu_log[k + 1] = info["damage_state"] if path.active else 1.0
+            self._mu_log[k + 1] = 1.0 if mu_end is None else mu_end
             obs = out.copy()
         reward = 0.0
         if self._reward_fn is not None:
@@ -779,7 +775,7 @@ def _check_belief(
     return ("delay", check_nonnegative(delay, "detection_delay"))
 
 
-def _check_initial_state(value: Any, name: str, quaternion: bool) -> np.ndarray:
+def check_initial_state(value: Any, name: str, quaternion: bool) -> np.ndarray:
     """Return a start state: 12 finite entries off the gimbal lock, or 13 with a unit quaternion."""
     if not quaternion:
         x0 = as_finite_vector(value, name, STATE_SIZE)
@@ -804,3 +800,8 @@ def _check_not_gimbal_locked(x0: np.ndarray, name: str) -> None:
             f"{name}: theta={theta!r} rad is at the Euler gimbal lock "
             f"(|cos(theta)| < {GIMBAL_LOCK_COS_THRESHOLD})"
         )
+
+
+def turbulence_episode_seed(rng: np.random.Generator) -> int:
+    """Draw the seed of an episode's turbulence series from an env's generator (one draw)."""
+    return int(rng.integers(2**63))

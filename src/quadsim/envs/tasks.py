@@ -15,12 +15,21 @@ import numpy as np
 from quadsim._validation import as_finite_vector, check_nonnegative, check_positive
 from quadsim.damage.events import MotorEfficiencyDecay, RotorDamageEvent, RotorLossEvent
 from quadsim.damage.profile import DamageProfile
-from quadsim.envs.quadrotor import NonlinearQuadrotorEnv, TerminationReason
+from quadsim.dynamics.quaternion import (
+    euler_state_to_quaternion_state,
+    quaternion_state_to_euler_state,
+)
+from quadsim.envs.quadrotor import (
+    NonlinearQuadrotorEnv,
+    TerminationReason,
+    turbulence_episode_seed,
+)
 from quadsim.params import QuadrotorParameters
 from quadsim.state import STATE_SIZE
 
 __all__ = [
     "HOVER_START_SPREAD",
+    "PHYSICS_OPTIONS",
     "RECOVERY_START_SPREAD",
     "TASK_OBSERVATION_NAMES",
     "QuadrotorFaultRecoveryEnv",
@@ -32,6 +41,13 @@ __all__ = [
     "task_observation",
     "task_reward_terms",
 ]
+
+PHYSICS_OPTIONS: tuple[str, ...] = (
+    "integrator", "allocator", "saturation", "omega_min", "omega_max", "airframe", "aero",
+    "attitude", "motor", "rotor_inertia",
+)  # fmt: skip
+"""Keywords of :class:`~quadsim.NonlinearQuadrotorEnv` that a task env passes to its physics
+env (the vehicle); the task itself draws the start state and the fault."""
 
 TASK_OBSERVATION_NAMES: tuple[str, ...] = (
     "dx_e", "dy_e", "dz_e", "u_b", "v_b", "w_b", "phi", "theta", "sin_psi", "cos_psi",
@@ -202,8 +218,14 @@ class _TaskEnv(gym.Env):
         weights: RewardWeights | None = None,
         safe_set: SafeSet | None = None,
         render_mode: str | None = None,
+        **physics: Any,
     ) -> None:
-        self._params = params if params is not None else QuadrotorParameters()
+        unknown = sorted(set(physics) - set(PHYSICS_OPTIONS))
+        if unknown:
+            raise TypeError(
+                f"{type(self).__name__}: unknown argument(s) {unknown}; the physics options are "
+                f"{', '.join(PHYSICS_OPTIONS)}"
+            )
         self._target = as_finite_vector(target, "target", 3)
         scale = np.asarray(torque_scale, dtype=np.float64)
         if scale.shape != (3,) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
@@ -211,11 +233,17 @@ class _TaskEnv(gym.Env):
         self._torque_scale = scale
         self._weights = _instance_or_default(weights, RewardWeights, "weights")
         self._safe = _instance_or_default(safe_set, SafeSet, "safe_set")
+        self._quaternion = physics.get("attitude", "euler") == "quaternion"
         start = np.zeros(STATE_SIZE)
         start[0:3] = self._target
+        if self._quaternion:
+            start = euler_state_to_quaternion_state(start)
         self._sim = NonlinearQuadrotorEnv(
-            start, episode_steps, dt=dt, params=self._params, render_mode=render_mode
+            start, episode_steps, dt=dt, params=params, render_mode=render_mode, **physics
         )
+        self._params = self._sim.params
+        sim_aero = self._sim._aero
+        self._turbulent = sim_aero is not None and sim_aero.turbulence is not None
         self.render_mode = render_mode
         bound = self._safe.observation_bounds()
         self.observation_space = gym.spaces.Box(-bound, bound, dtype=np.float32)
@@ -236,11 +264,15 @@ class _TaskEnv(gym.Env):
         out[..., 1:] = a[..., 1:] * self._torque_scale
         return out
 
+    def euler_states(self, states: np.ndarray) -> np.ndarray:
+        """Return physics states (..., 12 or 13) in the 12-entry Euler layout the task reads."""
+        return quaternion_state_to_euler_state(states) if self._quaternion else states
+
     def _observe(self, state: np.ndarray) -> np.ndarray:
-        return task_observation(state, self._target, self.observation_space.high)
+        return task_observation(self.euler_states(state), self._target, self.observation_space.high)
 
     def outside_safe_set(self, states: np.ndarray) -> np.ndarray:
-        """Whether states (..., 12) are outside the safe set (bool of the leading shape)."""
+        """Whether Euler-layout states (..., 12) are outside the safe set (leading shape)."""
         s = self._safe
         return (
             np.any(np.abs(states[..., 0:3] - self._target) > s.position, axis=-1)
@@ -260,21 +292,39 @@ class _TaskEnv(gym.Env):
         if options:
             raise ValueError(f"options: this task env takes none, got keys {sorted(options)}")
         super().reset(seed=seed)
-        x0 = draw_start_state(self.np_random, self._target, self._start_spread)
+        x0, profile, extra, sim_seed = self.draw_episode(self.np_random)
+        state, info = self._sim.reset(
+            seed=sim_seed, options={"initial_state": x0, "damage_profile": profile}
+        )
+        info.update(extra)
+        return self._observe(state), info
+
+    def draw_episode(
+        self, rng: np.random.Generator
+    ) -> tuple[np.ndarray, DamageProfile | None, dict[str, Any], int | None]:
+        """Draw an episode from ``rng``: start state, fault profile, reset info, physics seed.
+
+        The start state is in the physics env's layout (13 entries with quaternions); the
+        physics seed (drawn last, only with turbulence) seeds the physics env's reset, whose
+        turbulence series it fixes. The vector env draws its sub-envs' episodes here too.
+        """
+        x0 = draw_start_state(rng, self._target, self._start_spread)
+        if self._quaternion:
+            x0 = euler_state_to_quaternion_state(x0)
         profile = None
         extra: dict[str, Any] = {}
         if self._fault_kinds:
-            profile, extra["fault"] = draw_fault(self.np_random, self._fault_kinds)
-        state, info = self._sim.reset(options={"initial_state": x0, "damage_profile": profile})
-        info.update(extra)
-        return self._observe(state), info
+            profile, extra["fault"] = draw_fault(rng, self._fault_kinds)
+        sim_seed = turbulence_episode_seed(rng) if self._turbulent else None
+        return x0, profile, extra, sim_seed
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Advance one step; the reward is the sum of ``info["reward_terms"]``."""
         a = np.asarray(action, dtype=np.float64)
         if a.size != 4 or not np.isfinite(a).all():
             raise ValueError(f"action must be 4 finite numbers in [-1, 1], got {action!r}")
-        state, _, terminated, truncated, info = self._sim.step(self.action_to_virtual(a))
+        sim_state, _, terminated, truncated, info = self._sim.step(self.action_to_virtual(a))
+        state = self.euler_states(sim_state)
         if not terminated and self.outside_safe_set(state):
             terminated = True
             truncated = False
@@ -291,7 +341,7 @@ class _TaskEnv(gym.Env):
         reward = 0.0
         for value in terms.values():
             reward = reward + value
-        return self._observe(state), reward, terminated, truncated, info
+        return self._observe(sim_state), reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         """Draw the vehicle (see :meth:`NonlinearQuadrotorEnv.render`)."""
@@ -333,8 +383,13 @@ class QuadrotorHoverEnv(_TaskEnv):
     Truncation    after ``episode_steps`` (500 = 5 s at dt 0.01).
     Arguments     ``target`` (NED, m), ``episode_steps``, ``dt``, ``params``,
                   ``torque_scale``, ``weights`` (:class:`RewardWeights`), ``safe_set``
-                  (:class:`SafeSet`), ``render_mode``.
-    Versions      v0: first release.
+                  (:class:`SafeSet`), ``render_mode``; and the vehicle's physics options
+                  (:data:`PHYSICS_OPTIONS`: ``airframe``, ``aero``, ``motor``,
+                  ``rotor_inertia``, ``allocator``, ``saturation``, ``attitude``,
+                  ``integrator``, ``omega_min``, ``omega_max``), as for
+                  :class:`~quadsim.NonlinearQuadrotorEnv`. With ``attitude="quaternion"`` the
+                  observation and reward read the attitude as ZYX Euler angles.
+    Versions      v0: first release; physics options added without changing the defaults.
     ============  ==============================================================================
     """
 

@@ -29,18 +29,20 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from quadsim import _kernels
-from quadsim.damage.profile import DamageProfile
-from quadsim.envs.quadrotor import NonlinearQuadrotorEnv, TerminationReason
+from quadsim.damage.profile import DamageProfile, check_event_rotor
+from quadsim.envs.quadrotor import (
+    NonlinearQuadrotorEnv,
+    TerminationReason,
+    check_initial_state,
+    turbulence_episode_seed,
+)
 from quadsim.envs.tasks import (
     QuadrotorFaultRecoveryEnv,
     QuadrotorHoverEnv,
-    draw_fault,
-    draw_start_state,
     task_observation,
     task_reward_terms,
 )
 from quadsim.fleet import Fleet
-from quadsim.state import STATE_SIZE
 
 __all__ = [
     "NonlinearQuadrotorVectorEnv",
@@ -89,16 +91,37 @@ class _FleetVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"actions must be finite, got {arr[i].tolist()!r} for sub-env {i}")
         return np.ascontiguousarray(arr)
 
-    def _seed_generators(self, seed: int | list | None) -> None:
+    def _check_seed(self, seed: int | list | None) -> list | None:
+        """Return one seed per sub-env (``None``: keep the generators), or raise."""
         if seed is None:
-            seeds = [None] * self.num_envs
-        elif isinstance(seed, int | np.integer):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed must be an int or {self.num_envs} seeds, got {len(seeds)}")
-        self._rngs = [seeding.np_random(s)[0] for s in seeds]
+            return None
+        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            return [int(seed) + i for i in range(self.num_envs)]
+        if not isinstance(seed, list | tuple):
+            raise TypeError(f"seed must be an int, a list of ints or None, got {seed!r}")
+        seeds = list(seed)
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"seed must be an int or {self.num_envs} seeds, got {len(seeds)}")
+        return seeds
+
+    def _seed_generators(self, seeds: list | None, mask: np.ndarray | None = None) -> None:
+        """Seed the generators of the sub-envs in ``mask`` (all by default).
+
+        ``seeds=None`` keeps running generators, as a Gymnasium env's ``reset(seed=None)`` keeps
+        its ``np_random``; a sub-env not reset keeps its generator.
+        """
+        if not hasattr(self, "_rngs"):
+            self._rngs = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
+        if seeds is None:
+            return
+        for i in range(self.num_envs) if mask is None else np.flatnonzero(mask):
+            self._rngs[i] = seeding.np_random(seeds[i])[0]
+
+    def _turbulence_seed(self, i: int) -> int | None:
+        """Seed of sub-env ``i``'s turbulence series for a new episode (``None`` without)."""
+        if self._fleet.turbulence is None:
+            return None
+        return turbulence_episode_seed(self._rngs[i])
 
     @staticmethod
     def _masked(values: np.ndarray, mask: np.ndarray, info: dict, key: str) -> None:
@@ -114,8 +137,16 @@ class _FleetVectorEnv(gym.vector.VectorEnv):
         self._masked(res["u_eff"], stepped, info, "u_virtual_eff")
         self._masked(np.where(stepped, res["saturated"], False), stepped, info, "saturated")
         active = res["active"]
+        if res["rotor_speed"] is not None:
+            self._masked(res["rotor_speed"], stepped, info, "rotor_speed")
         if active.any():
-            self._masked(res["mu_end"], active, info, "damage_state")
+            rows = self._fleet.damage
+            mapping: dict[str, Any] = {}
+            self._masked(res["mu_end"], active, mapping, "mu")
+            self._masked(rows[:, 3], active, mapping, "tau")
+            self._masked(rows[:, 2], active, mapping, "mu_floor")
+            info["damage_state"], info["_damage_state"] = mapping, active.copy()
+            self._masked(res["mu_end"], active, info, "rotor_effectiveness")
             self._masked(self._fleet.w2.copy(), active, info, "omega2_cmd")
             self._masked(res["w2_eff"], active, info, "omega2_eff")
         if res["fired"]:
@@ -156,19 +187,23 @@ class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
             if kwargs.get(unsupported) is not None:
                 raise ValueError(f"{unsupported} is not supported by the vector env")
         proto = NonlinearQuadrotorEnv(**kwargs)
+        self._proto = proto
         self._x0 = proto._x0.copy()
         self._profile = proto._profile
         self._fleet = Fleet.from_env(self.num_envs, proto, kwargs.get("damage_event_callback"))
         self._n_steps = proto._n_steps
         self._init_spaces(proto.observation_space, proto.action_space)
-        for i in range(self.num_envs):
-            self._fleet.reset(i, self._x0, self._profile)
         self._seed_generators(None)
+        for i in range(self.num_envs):
+            self._fleet.reset(i, self._x0, self._profile, self._turbulence_seed(i))
 
     def reset(
         self, *, seed: int | list | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Reset all sub-envs (or those of ``options["reset_mask"]``); return ``(obs, info)``."""
+        """Reset all sub-envs (or those of ``options["reset_mask"]``); return ``(obs, info)``.
+
+        Every argument is checked before any sub-env changes.
+        """
         options = {} if options is None else dict(options)
         unknown = sorted(set(options) - {"damage_profile", "initial_state", "reset_mask"})
         if unknown:
@@ -180,11 +215,23 @@ class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
         mask = np.asarray(options.get("reset_mask", np.ones(n, dtype=bool)))
         if mask.shape != (n,) or mask.dtype != np.bool_:
             raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},)")
-        x0 = np.broadcast_to(
-            np.asarray(options.get("initial_state", self._x0), dtype=np.float64), (n, STATE_SIZE)
-        )
-        if not np.isfinite(x0).all():
-            raise ValueError("options['initial_state'] must be finite")
+        size = self.single_observation_space.shape[0]
+        x0 = np.broadcast_to(self._x0, (n, size))
+        if "initial_state" in options:
+            given = np.asarray(options["initial_state"])
+            if given.shape not in ((size,), (n, size)):
+                raise ValueError(
+                    f"options['initial_state'] must have shape ({size},) or ({n}, {size}), "
+                    f"got {given.shape}"
+                )
+            quaternion = self._proto.attitude == "quaternion"
+            rows = np.broadcast_to(given, (n, size))
+            x0 = np.array(
+                [
+                    check_initial_state(rows[i], f"options['initial_state'][{i}]", quaternion)
+                    for i in range(n)
+                ]
+            )
         profiles = options.get("damage_profile", self._profile)
         if not isinstance(profiles, list | tuple):
             profiles = [profiles] * n
@@ -196,9 +243,15 @@ class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
                     "options['damage_profile'] must hold DamageProfile or None, got "
                     f"{type(profile).__name__}"
                 )
-        self._seed_generators(seed)
+            if profile is not None:
+                for j, event in enumerate(profile.events):
+                    check_event_rotor(
+                        event, self._fleet.n_rotors, f"options['damage_profile'].events[{j}]"
+                    )
+        seeds = self._check_seed(seed)
+        self._seed_generators(seeds, mask)
         for i in np.flatnonzero(mask):
-            self._fleet.reset(i, x0[i], profiles[i])
+            self._fleet.reset(i, x0[i], profiles[i], self._turbulence_seed(i))
             self._autoreset[i] = False
             self._ended[i] = False
         return self._fleet.x.copy(), {"time": np.zeros(n), "_time": mask.copy()}
@@ -225,7 +278,7 @@ class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
                 reasons[i] = _REASONS[int(res["status"][i])]
             self._masked(reasons, terminated, info, "termination")
         for i in np.flatnonzero(resetting):
-            fleet.reset(i, self._x0, self._profile)
+            fleet.reset(i, self._x0, self._profile, self._turbulence_seed(i))
         self._autoreset = terminated | truncated
         return fleet.x.copy(), np.zeros(n), terminated, truncated, info
 
@@ -250,19 +303,16 @@ class _TaskVectorEnv(_FleetVectorEnv):
             self._start(i)
 
     def _start(self, i: int) -> dict[str, Any]:
-        proto = self._proto
-        x0 = draw_start_state(self._rngs[i], proto._target, proto._start_spread)
-        profile = None
-        info: dict[str, Any] = {"time": 0.0}
-        if proto._fault_kinds:
-            profile, fault = draw_fault(self._rngs[i], proto._fault_kinds)
-            info["fault"] = fault
-        self._fleet.reset(i, x0, profile)
-        return info
+        x0, profile, extra, sim_seed = self._proto.draw_episode(self._rngs[i])
+        turbulence = None
+        if sim_seed is not None:
+            turbulence = turbulence_episode_seed(seeding.np_random(sim_seed)[0])
+        self._fleet.reset(i, x0, profile, turbulence)
+        return {"time": 0.0, **extra}
 
     def _observe(self) -> np.ndarray:
         p = self._proto
-        return task_observation(self._fleet.x, p._target, p.observation_space.high)
+        return task_observation(p.euler_states(self._fleet.x), p._target, p.observation_space.high)
 
     def reset(
         self, *, seed: int | list | None = None, options: dict[str, Any] | None = None
@@ -270,7 +320,7 @@ class _TaskVectorEnv(_FleetVectorEnv):
         """Reset every sub-env from start states drawn from its own seeded generator."""
         if options:
             raise ValueError(f"options: this task env takes none, got keys {sorted(options)}")
-        self._seed_generators(seed)
+        self._seed_generators(self._check_seed(seed))
         info: dict[str, Any] = {}
         for i in range(self.num_envs):
             info = self._add_info(info, self._start(i), i)
@@ -290,7 +340,8 @@ class _TaskVectorEnv(_FleetVectorEnv):
         virtual = p.action_to_virtual(a)
         res = fleet.step(np.ascontiguousarray(virtual), stepped)
         physics_end = stepped & (res["status"] != _kernels.STATUS_OK)
-        outside = stepped & ~physics_end & p.outside_safe_set(fleet.x)
+        states = p.euler_states(fleet.x)
+        outside = stepped & ~physics_end & p.outside_safe_set(states)
         terminated = physics_end | outside
         truncated = stepped & ~terminated & (fleet.k >= self._n_steps)
         info: dict[str, Any] = {}
@@ -303,7 +354,7 @@ class _TaskVectorEnv(_FleetVectorEnv):
             for i in np.flatnonzero(outside):
                 reasons[i] = TerminationReason.LEFT_SAFE_BOX.value
             self._masked(reasons, terminated, info, "termination")
-        terms = task_reward_terms(fleet.x, a, terminated, p._target, p._weights)
+        terms = task_reward_terms(states, a, terminated, p._target, p._weights)
         reward = np.zeros(n)
         for value in terms.values():
             reward = reward + value
@@ -312,7 +363,7 @@ class _TaskVectorEnv(_FleetVectorEnv):
             info["reward_terms"] = {key: np.where(stepped, v, 0.0) for key, v in terms.items()}
             info["reward_terms"].update({f"_{key}": stepped.copy() for key in terms})
             info["_reward_terms"] = stepped.copy()
-        error = fleet.x[:, 0:3] - p._target
+        error = states[:, 0:3] - p._target
         self._masked(np.sqrt(np.sum(error * error, axis=-1)), stepped, info, "position_error")
         for i in np.flatnonzero(resetting):
             info = self._add_info(info, self._start(i), i)
