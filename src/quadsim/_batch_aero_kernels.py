@@ -140,7 +140,7 @@ def _gust_row(buf, at, first, second, n_add):
 
 @njit(inline="always")
 def _lag_rhs_lane(buf, src, j, s_phi, c_phi, s_theta, c_theta, s_psi, c_psi, at, et, inertia):
-    """:func:`_aero_rhs_lane` plus the rotor reaction torque: ``lag_rhs_into``'s operations."""
+    """:func:`_aero_rhs_lane` plus the rotor reaction torque (as in ``vehicle_rhs_into``)."""
     c = CHUNK
     d = _aero_rhs_lane(buf, src, j, s_phi, c_phi, s_theta, c_theta, s_psi, c_psi, at, et)
     tau_x, tau_y, tau_z = rotor_reaction_torque(
@@ -374,9 +374,10 @@ def _rotor_stage_quad(buf, mix, spin, decay, tau, rate_max):
 def _rotor_stage(buf, n_rot, mix, spin, elapsed, decay, tau, rate_max, ramp):
     """Write ``mix @ Omega(elapsed)**2`` to the ``_U`` rows and ``Omega_net`` and its rate.
 
-    ``rotor_input_into``'s operations lane by lane (rotors summed in their order). Without a
-    lane on the rate-limit ramp the speeds are :func:`motor_decayed_speed` with the chunk's
-    ``decay = exp(-elapsed / tau)``, which vectorises; else :func:`motor_speed_at` itself.
+    The operations of :func:`quadsim._vehicle_kernels.delivered_into` lane by lane (rotors
+    summed in their order). Without a lane on the rate-limit ramp the speeds are
+    :func:`motor_decayed_speed` with the chunk's ``decay = exp(-elapsed / tau)``, which
+    vectorises; else :func:`motor_speed_at` itself.
     """
     c = CHUNK
     w0 = _ROTORS
@@ -424,9 +425,9 @@ def _lag_stage(buf, src, n_rot, mix, spin, s_elapsed, decay, lag, ramp, at, et, 
 def _lag_step(buf, dt, method, n_rot, mix, spin, lag, at, et):
     """One step of the chunk with motor lag into the ``_XN`` rows, rotor speeds into ``WN``.
 
-    The operations of ``_rotor_kernels.lag_step_into``: ``lag[3]`` airframe substeps of
-    ``h = dt / lag[3]``, stage ``elapsed`` times ``s0``, ``s0 + h/2``, ``s0 + h/2``, ``s0 + h``
-    and times ``t + s0``, ``(t + s0) + h/2``, ``(t + s0) + h``; the end speeds in closed form.
+    The operations of :func:`quadsim._vehicle_kernels.vehicle_piece` with the motor lag:
+    ``lag[3]`` airframe substeps of ``h = dt / lag[3]``, stage ``elapsed`` times ``s0``,
+    ``s0 + h/2``, ``s0 + h/2``, ``s0 + h`` and times ``t + s0``, ``(t + s0) + h/2``, ``(t + s0) + h``; the end speeds in closed form.
     """
     c = CHUNK
     tau = lag[0]
@@ -571,7 +572,7 @@ def advance_batch_lag(x, w, u, params, t0, dt, method, n_steps, status, steps_do
         (n_rotors,) +1 CCW / -1 CW seen from above.
     lag : numpy.ndarray
         ``[tau (s), rate_max (rad/s^2), rotor_inertia (kg*m^2), substeps]``
-        (:data:`quadsim._rotor_kernels.LAG_SIZE`).
+        (``[tau, rate_max, rotor inertia, substeps]``).
     """
     n_chunks = (x.shape[0] + CHUNK - 1) // CHUNK
     rows = _ROTORS + 3 * w.shape[1]

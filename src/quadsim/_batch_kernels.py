@@ -1,8 +1,8 @@
 """Compiled batch kernels: advance N vehicles by one or many fixed steps.
 
 :func:`advance_batch` is the fast path for virtual commands; :func:`commands_to_rotors_batch`
-and :func:`advance_rotor_batch` run the single-vehicle rotor kernels of :mod:`quadsim._kernels`
-once per vehicle (threaded), so each vehicle's rotor/damage step is the single env's, bit for bit.
+runs the single env's command kernel once per vehicle (threaded). The rotor/damage step of each
+vehicle is the single env's piece kernel, :func:`quadsim._vehicle_kernels.vehicle_steps_batch`.
 
 Layout and vectorisation
 ------------------------
@@ -49,9 +49,7 @@ from quadsim._kernels import (
     STATUS_GIMBAL_LOCK,
     STATUS_NON_FINITE,
     STATUS_OK,
-    advance_rotor_piece,
     command_to_rotors,
-    effective_mix_into,
     effectiveness,
     sincos,
     sincos_reduced,
@@ -62,7 +60,6 @@ __all__ = [
     "CHUNK",
     "advance_batch",
     "advance_batch_serial",
-    "advance_rotor_batch",
     "commands_to_rotors_batch",
     "commands_to_rotors_serial",
     "effectiveness_rows",
@@ -376,28 +373,3 @@ def effectiveness_rows(damage, t, rows, out):
         i = rows[r]
         for j in range(out.shape[1]):
             out[i, j] = effectiveness(damage[i], j, t[i])
-
-
-@njit(**_JIT, parallel=True)
-def advance_rotor_batch(x, omega_sq_sat, t_start, t_end, params, mix, damage, method, rows, out,
-                        status, omega_sq_eff, u_eff):  # fmt: skip
-    """One step piece ``[t_start[i], t_end[i]]`` for each vehicle ``i`` in ``rows``.
-
-    Each vehicle runs :func:`quadsim._kernels.advance_rotor_piece` with its own saturated rotor
-    commands ``omega_sq_sat[i]`` and damage rows ``damage[i]`` ((N, 5, n_rotors), see
-    :data:`quadsim._kernels.DAMAGE_ROWS`), from ``x[i]`` into ``out[i]``, with its status in
-    ``status[i]``; ``omega_sq_eff[i]`` and ``u_eff[i]`` receive the effective rotor commands
-    and virtual control at ``t_start[i]``. ``params`` is (1, 8) or (N, 8). No event may fall
-    inside a piece: the caller splits steps at event times.
-    """
-    per_vehicle = params.shape[0] > 1
-    for r in prange(rows.shape[0]):
-        i = rows[r]
-        work = np.empty((5, _N_STATE))
-        u = np.empty(_N_CONTROL)
-        p = params[i] if per_vehicle else params[0]
-        effective_mix_into(omega_sq_sat[i], t_start[i], mix, damage[i], omega_sq_eff[i], u_eff[i])
-        status[i] = advance_rotor_piece(
-            x[i], omega_sq_sat[i], t_start[i], t_end[i], p, mix, damage[i], method, out[i],
-            work, u,
-        )  # fmt: skip

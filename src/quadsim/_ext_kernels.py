@@ -17,13 +17,12 @@ from quadsim._kernels import (
     METHOD_EULER,
     STATUS_BAD_INPUT,
     check_step,
-    effective_mix_into,
     sincos,
 )
 from quadsim.aero import aero_wrench
 from quadsim.dynamics.euler6dof import body_to_earth_entries, euler6dof_rhs_trig
 
-__all__ = ["ext_advance_rotor_piece", "ext_rhs_into", "ext_step_into"]
+__all__ = ["ext_rhs_into", "ext_step_into"]
 
 _N_STATE = 12
 _N_CONTROL = 4
@@ -97,50 +96,6 @@ def ext_step_into(states, controls, k, u, t, dt, p, method, a, ext, work):
         xs[i] = x[i] + dt * k3[i]
     ext_rhs_into(xs, u, t + dt, p, a, ext, k4)
     sixth = dt / 6.0
-    for i in range(_N_STATE):
-        out[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    return check_step(x, out)
-
-
-@njit(cache=True, nogil=True)
-def _ext_rotor_rhs_into(x, omega_sq, t, p, mix, d, a, ext, out, u, omega_sq_eff):
-    """dx/dt with rotor commands scaled by mu(t) (:func:`quadsim._kernels.effective_mix_into`)."""
-    effective_mix_into(omega_sq, t, mix, d, omega_sq_eff, u)
-    ext_rhs_into(x, u, t, p, a, ext, out)
-
-
-@njit(cache=True, nogil=True)
-def ext_advance_rotor_piece(x, omega_sq, t_a, t_b, p, mix, d, method, out, work, u, a, ext,
-                            omega_sq_eff):  # fmt: skip
-    """:func:`quadsim._kernels.advance_rotor_piece` with the extended right-hand side.
-
-    The same piece (``t_a`` to ``t_b``, s, no event inside, ``mu(t)`` at every stage) with the
-    packed terms ``a`` and per-step inputs ``ext`` on; ``omega_sq_eff`` is (n,) scratch.
-    Returns the state status code of the result.
-    """
-    h = t_b - t_a
-    k1 = work[0]
-    if method == METHOD_EULER:
-        _ext_rotor_rhs_into(x, omega_sq, t_a, p, mix, d, a, ext, k1, u, omega_sq_eff)
-        for i in range(_N_STATE):
-            out[i] = x[i] + h * k1[i]
-        return check_step(x, out)
-    k2 = work[1]
-    k3 = work[2]
-    k4 = work[3]
-    xs = work[4]
-    half = 0.5 * h
-    _ext_rotor_rhs_into(x, omega_sq, t_a, p, mix, d, a, ext, k1, u, omega_sq_eff)
-    for i in range(_N_STATE):
-        xs[i] = x[i] + half * k1[i]
-    _ext_rotor_rhs_into(xs, omega_sq, t_a + half, p, mix, d, a, ext, k2, u, omega_sq_eff)
-    for i in range(_N_STATE):
-        xs[i] = x[i] + half * k2[i]
-    _ext_rotor_rhs_into(xs, omega_sq, t_a + half, p, mix, d, a, ext, k3, u, omega_sq_eff)
-    for i in range(_N_STATE):
-        xs[i] = x[i] + h * k3[i]
-    _ext_rotor_rhs_into(xs, omega_sq, t_b, p, mix, d, a, ext, k4, u, omega_sq_eff)
-    sixth = h / 6.0
     for i in range(_N_STATE):
         out[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return check_step(x, out)

@@ -32,7 +32,6 @@ __all__ = [
     "STATUS_GIMBAL_LOCK",
     "STATUS_NON_FINITE",
     "STATUS_OK",
-    "advance_rotor_piece",
     "command_to_rotors",
     "effective_mix_into",
     "effectiveness",
@@ -248,19 +247,6 @@ def effective_mix_into(omega_sq, t, mix, d, omega_sq_eff, u):
 
 
 @njit(cache=True, nogil=True)
-def _rotor_rhs_into(x, omega_sq, t, p, mix, d, out, u):
-    """dx/dt with rotor commands ``omega_sq`` scaled by mu(t) and mixed by ``mix`` (4, n)."""
-    n = omega_sq.shape[0]
-    for j in range(4):
-        u[j] = 0.0
-    for i in range(n):
-        w = effectiveness(d, i, t) * omega_sq[i]
-        for j in range(4):
-            u[j] += mix[j, i] * w
-    rhs_into(x, u, p, out)
-
-
-@njit(cache=True, nogil=True)
 def command_to_rotors(command, virtual, unmix, omega_sq_min, omega_sq_max, omega_sq, omega_sq_sat):
     """Rotor speeds squared for an env action, and their saturated copy.
 
@@ -286,40 +272,3 @@ def command_to_rotors(command, virtual, unmix, omega_sq_min, omega_sq_max, omega
         if w_sat != w:
             saturated = 1
     return saturated
-
-
-@njit(cache=True, nogil=True)
-def advance_rotor_piece(x, omega_sq, t_a, t_b, p, mix, d, method, out, work, u):
-    """Advance ``x`` from ``t_a`` to ``t_b`` with saturated rotor commands ``omega_sq`` held.
-
-    The rotor effectiveness follows ``d`` (see :data:`DAMAGE_ROWS`) at every integrator stage
-    time, so a decaying rotor is exact inside the piece. No event may fall inside
-    ``(t_a, t_b)``: the caller splits its step at event times. ``work`` is (5, 12) scratch,
-    ``u`` (4,) scratch. Returns the state status code of the result.
-    """
-    h = t_b - t_a
-    k1 = work[0]
-    if method == METHOD_EULER:
-        _rotor_rhs_into(x, omega_sq, t_a, p, mix, d, k1, u)
-        for i in range(_N_STATE):
-            out[i] = x[i] + h * k1[i]
-        return check_step(x, out)
-    k2 = work[1]
-    k3 = work[2]
-    k4 = work[3]
-    xs = work[4]
-    half = 0.5 * h
-    _rotor_rhs_into(x, omega_sq, t_a, p, mix, d, k1, u)
-    for i in range(_N_STATE):
-        xs[i] = x[i] + half * k1[i]
-    _rotor_rhs_into(xs, omega_sq, t_a + half, p, mix, d, k2, u)
-    for i in range(_N_STATE):
-        xs[i] = x[i] + half * k2[i]
-    _rotor_rhs_into(xs, omega_sq, t_a + half, p, mix, d, k3, u)
-    for i in range(_N_STATE):
-        xs[i] = x[i] + h * k3[i]
-    _rotor_rhs_into(xs, omega_sq, t_b, p, mix, d, k4, u)
-    sixth = h / 6.0
-    for i in range(_N_STATE):
-        out[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    return check_step(x, out)

@@ -20,7 +20,6 @@ from quadsim._kernels import (
     STATUS_BAD_INPUT,
     STATUS_NON_FINITE,
     STATUS_OK,
-    effective_mix_into,
 )
 from quadsim.dynamics.quaternion import QUATERNION_STATE_INDEX, quaternion_rhs
 
@@ -28,7 +27,6 @@ __all__ = [
     "QUAT_WORK_ROWS",
     "finish_quaternion_step",
     "normalize_quaternion_into",
-    "quat_advance_rotor_piece",
     "quat_rhs_into",
     "quat_step_into",
 ]
@@ -120,49 +118,3 @@ def finish_quaternion_step(out):
     if not norm > 0.0:
         return STATUS_NON_FINITE
     return STATUS_OK
-
-
-@njit(cache=True, nogil=True)
-def _rotor_rhs_into(x, omega_sq, t, p, mix, d, out, u, omega_sq_eff):
-    """dx/dt with rotor commands scaled by mu(t) (:func:`quadsim._kernels.effective_mix_into`)."""
-    effective_mix_into(omega_sq, t, mix, d, omega_sq_eff, u)
-    quat_rhs_into(x, u, p, out)
-
-
-@njit(cache=True, nogil=True)
-def quat_advance_rotor_piece(x, omega_sq, t_a, t_b, p, mix, d, method, out, work, u,
-                             omega_sq_eff):  # fmt: skip
-    """:func:`quadsim._kernels.advance_rotor_piece` for the quaternion state (13,).
-
-    Advance ``x`` from ``t_a`` to ``t_b`` (s) with saturated rotor commands ``omega_sq``
-    ((rad/s)^2, (n,)) held and the rotor effectiveness of ``d`` (:data:`quadsim._kernels.
-    DAMAGE_ROWS`) at every stage time; no event may fall inside the piece. The quaternion of
-    ``out`` is renormalised. ``work`` is (5, 13) scratch, ``u`` (4,) and ``omega_sq_eff`` (n,).
-    Returns ``STATUS_NON_FINITE`` for a non-finite result, else ``STATUS_OK``.
-    """
-    h = t_b - t_a
-    k1 = work[0]
-    if method == METHOD_EULER:
-        _rotor_rhs_into(x, omega_sq, t_a, p, mix, d, k1, u, omega_sq_eff)
-        for i in range(_N_STATE):
-            out[i] = x[i] + h * k1[i]
-        return finish_quaternion_step(out)
-    k2 = work[1]
-    k3 = work[2]
-    k4 = work[3]
-    xs = work[4]
-    half = 0.5 * h
-    _rotor_rhs_into(x, omega_sq, t_a, p, mix, d, k1, u, omega_sq_eff)
-    for i in range(_N_STATE):
-        xs[i] = x[i] + half * k1[i]
-    _rotor_rhs_into(xs, omega_sq, t_a + half, p, mix, d, k2, u, omega_sq_eff)
-    for i in range(_N_STATE):
-        xs[i] = x[i] + half * k2[i]
-    _rotor_rhs_into(xs, omega_sq, t_a + half, p, mix, d, k3, u, omega_sq_eff)
-    for i in range(_N_STATE):
-        xs[i] = x[i] + h * k3[i]
-    _rotor_rhs_into(xs, omega_sq, t_b, p, mix, d, k4, u, omega_sq_eff)
-    sixth = h / 6.0
-    for i in range(_N_STATE):
-        out[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    return finish_quaternion_step(out)

@@ -103,7 +103,8 @@ def vehicle_rhs_into(x, omega0, command, t, elapsed, p, quat, aero_on, a, ext, l
 
     ``x`` (12,) Euler or (13,) quaternion state (``quat``), ``p`` (8,) parameters, ``a``/``ext``
     the packed aerodynamic terms and per-step inputs (used where ``aero_on``), ``lag`` the packed
-    :data:`quadsim._rotor_kernels.LAG_SIZE` array (:data:`LAG_OFF` for instant rotors), ``mix``
+    lag ``[tau (s), rate_max (rad/s^2), rotor inertia (kg m^2), unused]`` (:data:`LAG_OFF` for
+    instant rotors), ``mix``
     (4, n), ``spin`` (n,) +1 CCW / -1 CW, ``d`` the damage rows; ``out`` gets dx/dt, ``u`` (4,)
     the delivered ``[T, tau]``, ``omega_sq_eff`` (n,) the delivered speeds squared.
     """

@@ -5,7 +5,7 @@ It is :class:`~quadsim.model.NonlinearQuadrotor` (same state, history, errors an
 lag (:class:`~quadsim.rotors.MotorLag`) that makes the rotor speeds part of the state. A step with
 every term off, no external wrench and no motor runs the spec's own kernel
 (:func:`quadsim._kernels.step_into`), so it is the spec model bit for bit; otherwise it runs
-:func:`quadsim._ext_kernels.ext_step_into`, or :func:`quadsim._rotor_kernels.lag_step_into` with
+:func:`quadsim._ext_kernels.ext_step_into`, or :func:`quadsim._vehicle_kernels.vehicle_piece` with
 the motor on.
 """
 

@@ -6,7 +6,8 @@ Data flow of one step (each arrow one function call, no value going back)::
     split at the event times inside the step -> check the state -> observation, reward, info
 
 The integration of a piece with rotor effectiveness that changes inside it is
-:func:`quadsim._kernels.advance_rotor_piece`, shared with the batch engine.
+:func:`quadsim._vehicle_kernels.vehicle_piece` (every physics option composes there), shared
+with the vector envs and the batch engine; :mod:`quadsim.kernel_table` chooses it.
 """
 
 from __future__ import annotations

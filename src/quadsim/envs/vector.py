@@ -9,7 +9,7 @@ How a step runs: the actions are converted to rotor commands by one threaded ker
 sub-envs that need no rotor path (virtual action, healthy rotors, nothing saturating, no damage
 event in the step) advance together through the vectorised kernel
 :func:`quadsim._batch_kernels.advance_batch`; damaged or saturating sub-envs advance through
-:func:`quadsim._batch_kernels.advance_rotor_batch` (the single env's piece kernel, once per
+:func:`quadsim._vehicle_kernels.vehicle_steps_batch` (the single env's piece kernel, once per
 sub-env); a sub-env with a damage event inside the step is integrated piece by piece by its
 :class:`~quadsim.rotor_path.RotorPath`, exactly as the single env does.
 
