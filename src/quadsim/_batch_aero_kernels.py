@@ -427,7 +427,8 @@ def _lag_step(buf, dt, method, n_rot, mix, spin, lag, at, et):
 
     The operations of :func:`quadsim._vehicle_kernels.vehicle_piece` with the motor lag:
     ``lag[3]`` airframe substeps of ``h = dt / lag[3]``, stage ``elapsed`` times ``s0``,
-    ``s0 + h/2``, ``s0 + h/2``, ``s0 + h`` and times ``t + s0``, ``(t + s0) + h/2``, ``(t + s0) + h``; the end speeds in closed form.
+    ``s0 + h/2``, ``s0 + h/2``, ``s0 + h`` and times ``t + s0``, ``(t + s0) + h/2``,
+    ``(t + s0) + h``; the end speeds in closed form.
     """
     c = CHUNK
     tau = lag[0]
