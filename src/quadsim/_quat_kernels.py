@@ -21,10 +21,15 @@ from quadsim._kernels import (
     STATUS_NON_FINITE,
     STATUS_OK,
 )
-from quadsim.dynamics.quaternion import QUATERNION_STATE_INDEX, quaternion_rhs
+from quadsim.dynamics.quaternion import (
+    QUATERNION_STATE_INDEX,
+    quaternion_rhs,
+    quaternion_rotation_entries,
+)
 
 __all__ = [
     "QUAT_WORK_ROWS",
+    "euler_states_into",
     "finish_quaternion_step",
     "normalize_quaternion_into",
     "quat_rhs_into",
@@ -118,3 +123,24 @@ def finish_quaternion_step(out):
     if not norm > 0.0:
         return STATUS_NON_FINITE
     return STATUS_OK
+
+
+@njit(cache=True, nogil=True)
+def euler_states_into(x, out):
+    """Write the Euler-model states (M, 12) of quaternion-model states ``x`` (M, 13) to ``out``.
+
+    The angles of :func:`quadsim.dynamics.quaternion.quaternion_to_euler` from the same
+    rotation entries, with the C library's ``atan2``/``asin`` row by row, so that one state and
+    a batch of states convert to the same bits (NumPy's vectorised routines need not).
+    """
+    for m in range(x.shape[0]):
+        r11, _, _, r21, _, _, r31, r32, r33 = quaternion_rotation_entries(
+            x[m, 6], x[m, 7], x[m, 8], x[m, 9]
+        )
+        for j in range(6):
+            out[m, j] = x[m, j]
+        out[m, 6] = math.atan2(r32, r33)
+        out[m, 7] = math.asin(min(max(-r31, -1.0), 1.0))
+        out[m, 8] = math.atan2(r21, r11)
+        for j in range(3):
+            out[m, 9 + j] = x[m, 10 + j]

@@ -26,12 +26,12 @@ from quadsim._validation import (
 )
 from quadsim.aero import EXTERNAL_SIZE, AeroOptions, active_aero
 from quadsim.airframes import resolve_airframe, rotor_defaults
-from quadsim.allocation import XConfigAllocator
 from quadsim.damage.profile import DamageProfile
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
 from quadsim.fleet import Fleet
 from quadsim.frames import check_allocator
 from quadsim.integrators import Integrator
+from quadsim.kernel_table import vehicle_kernels
 from quadsim.params import QuadrotorParameters
 from quadsim.rotors import MotorLag
 from quadsim.saturation import STRATEGY_IDS, check_strategy
@@ -323,9 +323,10 @@ class BatchQuadrotor:
         self._fleet: Fleet | None = None
         self._aero = active_aero(aero)
         self._motor = None
+        rotor_path = command == "rotor" or damage_profile is not None or saturation is not None
+        physical_aero = self._aero
         if motor is not None or command == "omega":
-            bare = damage_profile is None and saturation is None
-            self._setup_motor(motor, bare, allocator, frame, rotor_inertia, rotor_speed0)
+            self._setup_motor(motor, allocator, frame, rotor_inertia, rotor_speed0)
             if self._aero is None:
                 self._aero = AeroOptions()
         elif rotor_inertia != 0.0 or rotor_speed0 is not None:
@@ -333,13 +334,8 @@ class BatchQuadrotor:
         if self._aero is not None:
             if self._aero.turbulence is not None:
                 raise ValueError(
-                    "aero: BatchQuadrotor does not support turbulence (only deterministic terms: "
-                    "drag, damping, ground effect, constant wind, gust); got turbulence set"
-                )
-            if command == "rotor" or damage_profile is not None or saturation is not None:
-                raise ValueError(
-                    "aero needs the bare path of BatchQuadrotor (command='virtual', no "
-                    "damage_profile, no saturation); the rotor path has no aerodynamic terms"
+                    "aero: BatchQuadrotor does not support turbulence (it has no per-vehicle "
+                    "seeds; the native vector env does); got turbulence set"
                 )
             self._aero_array = self._aero.as_array()
             self._ext = np.zeros(EXTERNAL_SIZE)
@@ -351,20 +347,19 @@ class BatchQuadrotor:
             )
         if self._motor is None:
             self._control_size = CONTROL_SIZE
-        if command == "rotor" or damage_profile is not None or strategy is not None:
+        if rotor_path:
             self._fleet = self._make_fleet(
-                allocator, omega_min, omega_max, damage_event_callback, frame
+                allocator, omega_min, omega_max, damage_event_callback, frame, physical_aero
             )
             if strategy is not None:
                 self._fleet.strategy = STRATEGY_IDS[strategy]
-            if command == "rotor":
+            if command != "virtual":
                 self._control_size = self._fleet.n_rotors
             self._rearm()
 
     def _setup_motor(
         self,
         motor: Any,
-        bare: bool,
         allocator: Any,
         frame: Any,
         rotor_inertia: Any,
@@ -380,10 +375,6 @@ class BatchQuadrotor:
                 f"motor needs command='omega' (rotor speed commands, rad/s); got "
                 f"command={self._command!r}"
             )
-        if not bare:
-            raise ValueError(
-                "motor needs the bare path of BatchQuadrotor (no damage_profile, no saturation)"
-            )
         shared = self._params if isinstance(self._params, QuadrotorParameters) else None
         vehicles = [shared] * self._n if shared is not None else list(self._params)
         if allocator is None:
@@ -393,10 +384,14 @@ class BatchQuadrotor:
                     "explicit allocator (the batch shares one mixer)"
                 )
             allocator = rotor_defaults(vehicles[0], frame)[0]
-        elif not isinstance(allocator, XConfigAllocator):
-            raise TypeError(
-                f"allocator must be an XConfigAllocator with motor, got {type(allocator).__name__}"
-            )
+        else:
+            allocator = check_allocator(allocator)
+            missing = [name for name in ("k_T", "rotor_spin") if not hasattr(allocator, name)]
+            if missing:
+                raise TypeError(
+                    f"motor needs an allocator with k_T and rotor_spin; got "
+                    f"{type(allocator).__name__} without {', '.join(missing)}"
+                )
         n_rotors = allocator.n_rotors
         inertia = check_nonnegative(rotor_inertia, "rotor_inertia")
         substeps = max(1, math.ceil(self._dt / motor.tau - 1e-9))
@@ -426,7 +421,13 @@ class BatchQuadrotor:
         self._control_size = n_rotors
 
     def _make_fleet(
-        self, allocator: Any, omega_min: Any, omega_max: Any, callback: Any, frame: Any
+        self,
+        allocator: Any,
+        omega_min: Any,
+        omega_max: Any,
+        callback: Any,
+        frame: Any,
+        aero: AeroOptions | None,
     ) -> Fleet:
         shared = self._params if isinstance(self._params, QuadrotorParameters) else None
         default_mixer, default_omega_max = rotor_defaults(
@@ -454,10 +455,21 @@ class BatchQuadrotor:
             raise TypeError(
                 f"damage_event_callback must be callable or None, got {type(callback).__name__}"
             )
+        motor = self._motor
+        lag = None if motor is None else np.array([motor.tau, motor.rate_max, self._lag[2], 0.0])
+        kernels = vehicle_kernels(
+            attitude="euler",
+            integrator=self._integrator,
+            aero=None if aero is None else aero.as_array(),
+            lag=lag,
+        )
         return Fleet(
             self._n, dt=self._dt, method=self._method_id, params=self._param_table,
             allocator=allocator, omega_bounds=(w_min, w_max),
             virtual=self._command == "virtual", callback=callback, t0=self._t0,
+            kernels=kernels, motor=motor,
+            spin=None if motor is None else np.asarray(allocator.rotor_spin, dtype=np.float64),
+            omega0=None if motor is None else self._w0,
         )  # fmt: skip
 
     def _rearm(self) -> None:
@@ -526,6 +538,9 @@ class BatchQuadrotor:
             history[0] = fleet.x
         for step in range(n_steps):
             commands = np.ascontiguousarray(u3[step if u3.shape[0] > 1 else 0])
+            if self._motor is not None:
+                # Speed commands enter the rotor path as squares (exact: sqrt(w * w) == |w|).
+                commands = commands * commands
             stepped = self._status == VehicleStatus.OK
             status = fleet.step(commands, stepped)["status"]
             failed = stepped & (status != VehicleStatus.OK)
@@ -534,6 +549,8 @@ class BatchQuadrotor:
                 history[step + 1] = fleet.x
         self._x[...] = fleet.x
         self._steps_done[...] = fleet.k
+        if self._motor is not None:
+            self._w[...] = fleet.rotor_speed
         self._k += n_steps
 
     def step(self, u: Any) -> np.ndarray:

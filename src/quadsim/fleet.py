@@ -67,7 +67,8 @@ class Fleet:
         Euler model with instant rotors and no aerodynamic terms.
     motor : MotorLag, optional
         The motor lag whose packed form is ``kernels.lag`` (its speed limits clip the rotor
-        command), with ``spin`` (n,) and the start speeds ``omega0`` (n,), rad/s.
+        command), with ``spin`` (n,) and the start speeds ``omega0``, rad/s, (n,) for every
+        vehicle or (N, n).
     turbulence : DrydenTurbulence, optional
         Each vehicle draws its own series from the seed given to :meth:`reset`.
 
@@ -142,7 +143,7 @@ class Fleet:
         self.paths[index].reset(profile)
         self.x[index] = x0
         self.k[index] = 0
-        self.rotor_speed[index] = self.omega0
+        self.rotor_speed[index] = self.omega0 if self.omega0.ndim == 1 else self.omega0[index]
         if self.turbulence is not None:
             series = dataclasses.replace(self.turbulence, seed=turbulence_seed)
             self._generators[index] = series.generator(self.dt)

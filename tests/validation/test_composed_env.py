@@ -188,3 +188,14 @@ def test_lag_without_damage_equals_lag_with_a_profile_that_never_fires(integrato
         b = damaged.step(u)
     np.testing.assert_array_equal(a[0], b[0])
     np.testing.assert_array_equal(a[4]["u_virtual_eff"], b[4]["u_virtual_eff"])
+
+
+def test_compiled_quaternion_to_euler_conversion_is_the_numpy_reference():
+    from quadsim._quat_kernels import euler_states_into
+
+    rng = np.random.default_rng(2)
+    q = rng.normal(size=(200, 4))
+    x = np.concatenate([rng.normal(size=(200, 6)), q, rng.normal(size=(200, 3))], axis=1)
+    out = np.empty((200, 12))
+    euler_states_into(x, out)
+    np.testing.assert_allclose(out, quaternion_state_to_euler_state(x), rtol=0, atol=2e-15)

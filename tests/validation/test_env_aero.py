@@ -205,8 +205,6 @@ def test_batch_motor_lag_defaults_and_refusals():
         BatchQuadrotor(2, X0, motor=motor)
     with pytest.raises(TypeError, match="command='omega' needs motor"):
         BatchQuadrotor(2, X0, command="omega")
-    with pytest.raises(ValueError, match="motor needs the bare path"):
-        BatchQuadrotor(2, X0, motor=motor, command="omega", saturation="clip")
     with pytest.raises(ValueError, match="need motor"):
         BatchQuadrotor(2, X0, rotor_inertia=1e-5)
     with pytest.raises(ValueError, match="rotor_speed0 must be finite and lie in"):
@@ -225,7 +223,5 @@ def test_batch_aero_off_is_the_plain_batch_and_bad_combinations_are_refused():
     np.testing.assert_array_equal(BatchQuadrotor(3, X0, aero=AeroOptions()).rollout(u, 20), plain)
     with pytest.raises(ValueError, match="does not support turbulence"):
         BatchQuadrotor(2, X0, aero=AeroOptions(turbulence=DrydenTurbulence()))
-    with pytest.raises(ValueError, match="aero needs the bare path"):
-        BatchQuadrotor(2, X0, aero=AERO, command="rotor")
     with pytest.raises(TypeError, match="aero must be an AeroOptions"):
         BatchQuadrotor(2, X0, aero=RotorDrag())

@@ -12,13 +12,11 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
+from quadsim._quat_kernels import euler_states_into
 from quadsim._validation import as_finite_vector, check_nonnegative, check_positive
 from quadsim.damage.events import MotorEfficiencyDecay, RotorDamageEvent, RotorLossEvent
 from quadsim.damage.profile import DamageProfile
-from quadsim.dynamics.quaternion import (
-    euler_state_to_quaternion_state,
-    quaternion_state_to_euler_state,
-)
+from quadsim.dynamics.quaternion import QUATERNION_STATE_SIZE, euler_state_to_quaternion_state
 from quadsim.envs.quadrotor import (
     NonlinearQuadrotorEnv,
     TerminationReason,
@@ -266,7 +264,12 @@ class _TaskEnv(gym.Env):
 
     def euler_states(self, states: np.ndarray) -> np.ndarray:
         """Return physics states (..., 12 or 13) in the 12-entry Euler layout the task reads."""
-        return quaternion_state_to_euler_state(states) if self._quaternion else states
+        if not self._quaternion:
+            return states
+        rows = np.ascontiguousarray(states, dtype=np.float64).reshape(-1, QUATERNION_STATE_SIZE)
+        out = np.empty((rows.shape[0], STATE_SIZE))
+        euler_states_into(rows, out)
+        return out.reshape(*states.shape[:-1], STATE_SIZE)
 
     def _observe(self, state: np.ndarray) -> np.ndarray:
         return task_observation(self.euler_states(state), self._target, self.observation_space.high)

@@ -294,6 +294,7 @@ class _TaskVectorEnv(_FleetVectorEnv):
             raise ValueError("render_mode is not supported by the vector env")
         self._proto = self._single_class(**kwargs)
         sim = self._proto.sim
+        self._quaternion = sim.attitude == "quaternion"
         self._fleet = Fleet.from_env(self.num_envs, sim, None)
         self._n_steps = sim._n_steps
         self._init_spaces(self._proto.observation_space, self._proto.action_space)
@@ -304,6 +305,9 @@ class _TaskVectorEnv(_FleetVectorEnv):
 
     def _start(self, i: int) -> dict[str, Any]:
         x0, profile, extra, sim_seed = self._proto.draw_episode(self._rngs[i])
+        # The single task env hands its start state to the physics env's reset, which checks
+        # it (and renormalises a quaternion): the same here.
+        x0 = check_initial_state(x0, "initial_state", self._quaternion)
         turbulence = None
         if sim_seed is not None:
             turbulence = turbulence_episode_seed(seeding.np_random(sim_seed)[0])
