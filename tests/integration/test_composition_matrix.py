@@ -100,7 +100,7 @@ OPTION_SETS = {
         "allocator": HEXA,
         "saturation": "px4",
         "omega_min": 100.0,
-    },  # fmt: skip
+    },
 }
 
 
