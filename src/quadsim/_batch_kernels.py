@@ -55,6 +55,7 @@ from quadsim._kernels import (
     sincos_reduced,
 )
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD, euler6dof_rhs_trig
+from quadsim.state import CONTROL_SIZE, STATE_SIZE
 
 __all__ = [
     "CHUNK",
@@ -69,8 +70,8 @@ CHUNK = 64
 """Vehicles per chunk: a multiple of the SIMD width, small enough for the chunk buffer (74 rows
 of ``CHUNK`` float64, 37 KB) to stay in the L1 cache."""
 
-_N_STATE = 12
-_N_CONTROL = 4
+_N_STATE = STATE_SIZE
+_N_CONTROL = CONTROL_SIZE
 _N_PARAM = 8
 # Rows of the chunk buffer: state, stage state, RK4 accumulator, new state, derivatives,
 # control, params, cos(theta) at the start and at the end of the step.

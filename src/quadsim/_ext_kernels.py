@@ -21,11 +21,12 @@ from quadsim._kernels import (
 )
 from quadsim.aero import aero_wrench
 from quadsim.dynamics.euler6dof import body_to_earth_entries, euler6dof_rhs_trig
+from quadsim.state import CONTROL_SIZE, STATE_SIZE
 
 __all__ = ["ext_rhs_into", "ext_step_into"]
 
-_N_STATE = 12
-_N_CONTROL = 4
+_N_STATE = STATE_SIZE
+_N_CONTROL = CONTROL_SIZE
 
 
 @njit(cache=True, nogil=True)

@@ -22,6 +22,7 @@ from numba.extending import register_jitable
 
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD, euler6dof_rhs_trig
 from quadsim.dynamics.rotor_effectiveness import decayed_effectiveness
+from quadsim.state import CONTROL_SIZE, STATE_SIZE
 
 __all__ = [
     "DAMAGE_ROWS",
@@ -47,8 +48,8 @@ STATUS_GIMBAL_LOCK = 1
 STATUS_NON_FINITE = 2
 STATUS_BAD_INPUT = 3
 
-_N_STATE = 12
-_N_CONTROL = 4
+_N_STATE = STATE_SIZE
+_N_CONTROL = CONTROL_SIZE
 
 DAMAGE_ROWS = 5
 """Rows of the damage array ``d`` (shape (5, n_rotors)) that the rotor kernels read:

@@ -26,6 +26,7 @@ from quadsim.dynamics.quaternion import (
     quaternion_rhs,
     quaternion_rotation_entries,
 )
+from quadsim.state import CONTROL_SIZE
 
 __all__ = [
     "QUAT_WORK_ROWS",
@@ -37,7 +38,7 @@ __all__ = [
 ]
 
 _N_STATE = len(QUATERNION_STATE_INDEX)
-_N_CONTROL = 4
+_N_CONTROL = CONTROL_SIZE
 _Q0 = QUATERNION_STATE_INDEX["q_w"]
 
 QUAT_WORK_ROWS = 5

@@ -31,7 +31,7 @@ from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
 from quadsim.fleet import Fleet
 from quadsim.frames import check_allocator
 from quadsim.integrators import Integrator
-from quadsim.kernel_table import vehicle_kernels
+from quadsim.kernel_table import METHOD_IDS, vehicle_kernels
 from quadsim.params import QuadrotorParameters
 from quadsim.rotors import MotorLag
 from quadsim.saturation import STRATEGY_IDS, check_strategy
@@ -39,7 +39,6 @@ from quadsim.state import CONTROL_SIZE, STATE_INDEX, STATE_SIZE
 
 __all__ = ["BatchQuadrotor", "VehicleStatus", "batch_controls", "batch_states"]
 
-_METHOD_IDS = {Integrator.EULER: _kernels.METHOD_EULER, Integrator.RK4: _kernels.METHOD_RK4}
 _PARALLEL_MIN_WORK = 16_384
 """Vehicle-steps per call from which the kernel spreads chunks over threads (below it, thread
 start-up costs more than it saves). Both kernels give identical results."""
@@ -312,7 +311,7 @@ class BatchQuadrotor:
             params, frame = resolve_airframe(params, airframe)
         self._param_table, self._params = _parameter_table(params, n)
         self._integrator = method
-        self._method_id = _METHOD_IDS[method]
+        self._method_id = METHOD_IDS[method]
         self._x0 = x0_arr
         self._x = x0_arr.copy()
         self._status = np.zeros(n, dtype=np.int8)

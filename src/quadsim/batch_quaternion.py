@@ -27,13 +27,13 @@ from quadsim._validation import (
 from quadsim.batch import VehicleStatus, _parameter_table, batch_controls, batch_states
 from quadsim.dynamics.quaternion import QUATERNION_STATE_INDEX, QUATERNION_STATE_SIZE
 from quadsim.integrators import Integrator
+from quadsim.kernel_table import METHOD_IDS
 from quadsim.model_quaternion import QUATERNION_NORM_TOLERANCE
 from quadsim.params import QuadrotorParameters
 from quadsim.state import CONTROL_SIZE
 
 __all__ = ["QuaternionBatchQuadrotor"]
 
-_METHOD_IDS = {Integrator.EULER: _kernels.METHOD_EULER, Integrator.RK4: _kernels.METHOD_RK4}
 _Q = slice(QUATERNION_STATE_INDEX["q_w"], QUATERNION_STATE_INDEX["q_z"] + 1)
 
 
@@ -112,7 +112,7 @@ class QuaternionBatchQuadrotor:
         self._t0 = check_finite_real(t0, "t0")
         self._param_table, self._params = _parameter_table(params, n)
         self._integrator = method
-        self._method_id = _METHOD_IDS[method]
+        self._method_id = METHOD_IDS[method]
         self._x = self._x0.copy()
         self._status = np.zeros(n, dtype=np.int8)
         self._steps_done = np.zeros(n, dtype=np.int64)

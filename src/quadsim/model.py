@@ -20,12 +20,12 @@ from quadsim.airframes import resolve_params
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
 from quadsim.errors import GimbalLockError, NonFiniteStateError
 from quadsim.integrators import Integrator
+from quadsim.kernel_table import METHOD_IDS
 from quadsim.params import QuadrotorParameters
 from quadsim.state import CONTROL_SIZE, STATE_INDEX, STATE_NAMES, STATE_SIZE
 
 __all__ = ["ModelBase", "NonlinearQuadrotor", "SteppedModel"]
 
-_METHOD_IDS = {Integrator.EULER: _kernels.METHOD_EULER, Integrator.RK4: _kernels.METHOD_RK4}
 _INITIAL_CAPACITY = 1024
 
 
@@ -66,7 +66,7 @@ class SteppedModel(ModelBase):
         self._t0 = check_finite_real(t0, "t0")
         self._dt = check_positive(dt, "dt")
         self._integrator = method
-        self._method_id = _METHOD_IDS[method]
+        self._method_id = METHOD_IDS[method]
         self._params = params
         self._param_array = params.as_array()
         self._x0 = x0
