@@ -225,17 +225,19 @@ class BatchQuadrotor:
         ground effect, constant wind and gust; each vehicle then equals an
         :class:`~quadsim.model_extended.ExtendedQuadrotor` with the same terms bit for bit
         (one compiled call per rollout, the SIMD chunk kernel of
-        :mod:`quadsim._batch_aero_kernels`). Not with turbulence or the rotor path
-        (``command="rotor"``, damage, saturation): those raise ``ValueError``. With ``motor``
-        too, the lag kernel. ``None`` or every term off: the spec's kernel, unchanged.
+        :mod:`quadsim._batch_aero_kernels`); on the rotor path (``command="rotor"``, damage,
+        saturation) each vehicle equals the env with the same terms, bit for bit. Not with
+        turbulence (``ValueError``: no per-vehicle seeds). With ``motor`` too, the lag kernel.
+        ``None`` or every term off: the spec's kernel, unchanged.
     motor : MotorLag, optional
         First-order motor lag for every vehicle (keyword-only): the rotor speeds become state
         (:attr:`rotor_speeds`) and follow their commands exactly over each step, as in
         :class:`~quadsim.model_extended.ExtendedQuadrotor` (``motor=..., command="omega"``),
         which each vehicle equals bit for bit (the SIMD kernel
-        :func:`quadsim._batch_aero_kernels.advance_batch_lag`); composes with ``aero``. Needs
-        ``command="omega"`` and the bare path (no damage, no saturation); the allocator must be
-        an :class:`~quadsim.XConfigAllocator` (it gives ``k_T`` and the spin directions).
+        :func:`quadsim._batch_aero_kernels.advance_batch_lag`); composes with ``aero``, and
+        with damage and saturation on the rotor path (each vehicle then equals the env in rotor
+        mode with the same motor, the commands entering as their squares). Needs
+        ``command="omega"``; the allocator must give ``k_T`` and ``rotor_spin``.
     rotor_inertia : float
         Inertia of one rotor about its axis, kg*m^2 (>= 0, keyword-only; needs ``motor``): the
         gyroscopic and rotor-acceleration torques. Default 0.
