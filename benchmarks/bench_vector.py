@@ -1,4 +1,8 @@
-"""Native vector env throughput against Gymnasium's SyncVectorEnv of single envs (same id)."""
+"""Native vector env throughput against Gymnasium's SyncVectorEnv of single envs (same id).
+
+Three vehicles: the spec's (virtual actions, no damage), with wear damage, and the full physics
+(rotor drag, constant wind and yaw damping, a 30 ms motor lag with rotor inertia, wear damage).
+"""
 
 from __future__ import annotations
 
@@ -7,25 +11,42 @@ import numpy as np
 from timing import Timing, measure_block, print_table, row
 
 import quadsim  # registers the ids; also gives the damage preset
+from quadsim.aero import AeroOptions, ConstantWind, RotationalDamping, RotorDrag
+from quadsim.rotors import MotorLag
 
-STEPS = {False: 200, True: 50}  # env steps per timed call, without and with damage
-SIZES = {False: [1, 64, 1024, 4096, 16384], True: [1, 64, 1024, 4096]}
+KINDS = ("virtual, no damage", "wear damage", "aero + motor lag + wear damage")
+STEPS = {KINDS[0]: 200, KINDS[1]: 50, KINDS[2]: 50}  # env steps per timed call
+SIZES = {
+    KINDS[0]: [1, 64, 1024, 4096, 16384],
+    KINDS[1]: [1, 64, 1024, 4096],
+    KINDS[2]: [64, 1024, 4096],
+}
 SYNC_SIZES = [1, 64]
+FULL_PHYSICS = {
+    "aero": AeroOptions(
+        rotor_drag=RotorDrag(), rotational_damping=RotationalDamping(),
+        wind=ConstantWind((3.0, -1.0, 0.0)),
+    ),
+    "motor": MotorLag(tau=0.03),
+    "rotor_inertia": 1.5e-5,
+}  # fmt: skip
 
 
-def _make(mode: str, n: int, damaged: bool) -> gym.vector.VectorEnv:
+def _make(mode: str, n: int, kind: str) -> gym.vector.VectorEnv:
     kwargs = {"initial_state": np.zeros(12), "number_time_steps": 100_000}
-    if damaged:
+    if kind != KINDS[0]:
         kwargs["damage_profile"] = quadsim.WEAR_DEGRADATION_M3
+    if kind == KINDS[2]:
+        kwargs.update(FULL_PHYSICS)
     return gym.make_vec("NonlinearQuadrotor-v0", num_envs=n, vectorization_mode=mode, **kwargs)
 
 
-def _env_steps_per_second(mode: str, n: int, damaged: bool) -> Timing:
-    env = _make(mode, n, damaged)
+def _env_steps_per_second(mode: str, n: int, kind: str) -> Timing:
+    env = _make(mode, n, kind)
     env.reset(seed=0)
     actions = np.tile([1.5 * 9.81, 0.001, 0.0, 0.0], (n, 1))
 
-    steps = STEPS[damaged]
+    steps = STEPS[kind]
 
     def run():
         for _ in range(steps):
@@ -40,17 +61,22 @@ def _env_steps_per_second(mode: str, n: int, damaged: bool) -> Timing:
 def rows() -> list[str]:
     """Benchmark rows for the table of ``make bench`` (throughputs in env-steps/s)."""
     out = []
-    for damaged in (False, True):
-        label = "wear damage" if damaged else "virtual, no damage"
-        sync = {n: _env_steps_per_second("sync", n, damaged) for n in SYNC_SIZES}
+    plain: dict[int, Timing] = {}
+    for kind in KINDS:
+        sync = {n: _env_steps_per_second("sync", n, kind) for n in SYNC_SIZES}
         for n in SYNC_SIZES:
-            out.append(row(f"SyncVectorEnv of single envs, {label}", n, sync[n], "M env-steps/s",
+            out.append(row(f"SyncVectorEnv of single envs, {kind}", n, sync[n], "M env-steps/s",
                            1e-6, "1x"))  # fmt: skip
-        for n in SIZES[damaged]:
-            native = _env_steps_per_second("vector_entry_point", n, damaged)
+        for n in SIZES[kind]:
+            native = _env_steps_per_second("vector_entry_point", n, kind)
             ref = sync[min(n, SYNC_SIZES[-1])]
-            out.append(row(f"native vector env, {label}", n, native, "M env-steps/s", 1e-6,
-                           f"{native.median / ref.median:.1f}x SyncVectorEnv"))  # fmt: skip
+            ratio = f"{native.median / ref.median:.1f}x SyncVectorEnv"
+            if kind == KINDS[0]:
+                plain[n] = native
+            else:
+                ratio += f", {native.median / plain[n].median:.2f}x plain"
+            out.append(row(f"native vector env, {kind}", n, native, "M env-steps/s", 1e-6,
+                           ratio))  # fmt: skip
     return out
 
 

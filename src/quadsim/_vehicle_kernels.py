@@ -29,7 +29,7 @@ from quadsim._kernels import METHOD_EULER, check_step, effectiveness, rhs_into, 
 from quadsim._quat_kernels import finish_quaternion_step, quat_rhs_into, quat_step_into
 from quadsim.aero import aero_wrench
 from quadsim.dynamics.quaternion import quaternion_rotation_entries
-from quadsim.rotors import motor_rate_at, motor_speed_at, rotor_reaction_torque
+from quadsim.rotors import motor_rate_of_speed, motor_speed_at, rotor_reaction_torque
 
 __all__ = [
     "LAG_OFF",
@@ -48,6 +48,9 @@ __all__ = [
 
 VEHICLE_WORK_ROWS = 6
 """Rows of the scratch buffer ``work`` (shape (6, state size)) of :func:`vehicle_piece`."""
+
+_BLOCK = 64
+"""Vehicles per block of the batch loops (one block's scratch is allocated once)."""
 
 LAG_OFF = np.zeros(4)
 """The packed lag array of instant rotors (``lag[0] = 0``: no motor lag)."""
@@ -73,20 +76,26 @@ def _quat_aero_rhs_into(x, u, t, p, a, ext, out):
 
 
 @njit(cache=True, nogil=True)
-def delivered_into(omega0, command, t, elapsed, lag, mix, d, omega_sq_eff, u):
+def delivered_into(omega0, command, t, elapsed, lag, mix, spin, d, omega_sq_eff, u):
     """Write the delivered ``mu(t) * Omega**2`` (n,) and ``u = mix @ it`` (4,) at a stage.
 
     ``command`` is the held saturated command: speeds squared ((rad/s)^2) for instant rotors
     (``lag[0] == 0``), speeds (rad/s) with the motor lag, whose speeds start at ``omega0`` and
     follow :func:`quadsim.rotors.motor_speed_at` for ``elapsed`` s; ``t`` (s) is the time at
-    which ``mu`` is read from the damage rows ``d``.
+    which ``mu`` is read from the damage rows ``d``. Returns ``(Omega_net, dOmega_net/dt)``,
+    the spin-weighted (``spin`` (n,), +1 CCW) sum of the speeds and of their rates (zero for
+    instant rotors), for the reaction torques.
     """
     n = command.shape[0]
     for j in range(4):
         u[j] = 0.0
+    net = 0.0
+    net_rate = 0.0
     for i in range(n):
         if lag[0] > 0.0:
             w = motor_speed_at(omega0[i], command[i], elapsed, lag[0], lag[1])
+            net += spin[i] * w
+            net_rate += spin[i] * motor_rate_of_speed(w, command[i], lag[0], lag[1])
             w2 = w * w
         else:
             w2 = command[i]
@@ -94,6 +103,7 @@ def delivered_into(omega0, command, t, elapsed, lag, mix, d, omega_sq_eff, u):
         omega_sq_eff[i] = w2e
         for j in range(4):
             u[j] += mix[j, i] * w2e
+    return net, net_rate
 
 
 @njit(cache=True, nogil=True)
@@ -104,11 +114,12 @@ def vehicle_rhs_into(x, omega0, command, t, elapsed, p, quat, aero_on, a, ext, l
     ``x`` (12,) Euler or (13,) quaternion state (``quat``), ``p`` (8,) parameters, ``a``/``ext``
     the packed aerodynamic terms and per-step inputs (used where ``aero_on``), ``lag`` the packed
     lag ``[tau (s), rate_max (rad/s^2), rotor inertia (kg m^2), unused]`` (:data:`LAG_OFF` for
-    instant rotors), ``mix``
-    (4, n), ``spin`` (n,) +1 CCW / -1 CW, ``d`` the damage rows; ``out`` gets dx/dt, ``u`` (4,)
-    the delivered ``[T, tau]``, ``omega_sq_eff`` (n,) the delivered speeds squared.
+    instant rotors), ``mix`` (4, n), ``spin`` (n,) +1 CCW / -1 CW, ``d`` the damage rows;
+    ``out`` gets dx/dt, ``u`` (4,) the delivered ``[T, tau]``, ``omega_sq_eff`` (n,) the
+    delivered speeds squared.
     """
-    delivered_into(omega0, command, t, elapsed, lag, mix, d, omega_sq_eff, u)
+    net, net_rate = delivered_into(omega0, command, t, elapsed, lag, mix, spin, d, omega_sq_eff,
+                                   u)  # fmt: skip
     if quat:
         if aero_on:
             _quat_aero_rhs_into(x, u, t, p, a, ext, out)
@@ -122,11 +133,6 @@ def vehicle_rhs_into(x, omega0, command, t, elapsed, p, quat, aero_on, a, ext, l
             rhs_into(x, u, p, out)
         rate = 9
     if lag[0] > 0.0 and lag[2] != 0.0:
-        net = 0.0
-        net_rate = 0.0
-        for i in range(command.shape[0]):
-            net += spin[i] * motor_speed_at(omega0[i], command[i], elapsed, lag[0], lag[1])
-            net_rate += spin[i] * motor_rate_at(omega0[i], command[i], elapsed, lag[0], lag[1])
         tau_x, tau_y, tau_z = rotor_reaction_torque(x[rate], x[rate + 1], net, net_rate, lag[2])
         out[rate] += tau_x / p[2]
         out[rate + 1] += tau_y / p[3]
@@ -229,18 +235,21 @@ def vehicle_steps_batch(rows, x, omega0, command, t_step, dt, params, method, qu
     """
     per_vehicle = params.shape[0] > 1
     n_state = x.shape[1]
-    for r in prange(rows.shape[0]):
-        i = rows[r]
+    n_rows = rows.shape[0]
+    n_blocks = (n_rows + _BLOCK - 1) // _BLOCK
+    for b in prange(n_blocks):
         work = np.empty((VEHICLE_WORK_ROWS, n_state))
         u = np.empty(4)
         w2e = np.empty(command.shape[1])
-        p = params[i] if per_vehicle else params[0]
-        delivered_into(omega0[i], command[i], t_step[i], 0.0, lag, mix, damage[i],
-                       omega_sq_eff[i], u_eff[i])  # fmt: skip
-        status[i] = vehicle_piece(
-            x[i], omega0[i], command[i], t_step[i], t_step[i], dt, p, method, quat, aero_on, a,
-            ext[i], lag, mix, spin, damage[i], out[i], work, u, w2e,
-        )  # fmt: skip
+        for r in range(b * _BLOCK, min((b + 1) * _BLOCK, n_rows)):
+            i = rows[r]
+            p = params[i] if per_vehicle else params[0]
+            delivered_into(omega0[i], command[i], t_step[i], 0.0, lag, mix, spin, damage[i],
+                           omega_sq_eff[i], u_eff[i])  # fmt: skip
+            status[i] = vehicle_piece(
+                x[i], omega0[i], command[i], t_step[i], t_step[i], dt, p, method, quat, aero_on,
+                a, ext[i], lag, mix, spin, damage[i], out[i], work, u, w2e,
+            )  # fmt: skip
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -254,23 +263,26 @@ def fast_steps_batch(rows, x, u, t_step, dt, params, method, quat, aero_on, a, e
     """
     per_vehicle = params.shape[0] > 1
     n_state = x.shape[1]
-    for r in prange(rows.shape[0]):
-        i = rows[r]
+    n_rows = rows.shape[0]
+    n_blocks = (n_rows + _BLOCK - 1) // _BLOCK
+    for b in prange(n_blocks):
         states = np.empty((2, n_state))
         controls = np.empty((1, 4))
         work = np.empty((VEHICLE_WORK_ROWS, n_state))
-        p = params[i] if per_vehicle else params[0]
-        for j in range(n_state):
-            states[0, j] = x[i, j]
-        if quat:
-            status[i] = quat_step_into(states, controls, 0, u[i], dt, p, method, work)
-        elif aero_on:
-            status[i] = ext_step_into(states, controls, 0, u[i], t_step[i], dt, p, method, a,
-                                      ext[i], work)  # fmt: skip
-        else:
-            status[i] = step_into(states, controls, 0, u[i], dt, p, method, work)
-        for j in range(n_state):
-            out[i, j] = states[1, j]
+        for r in range(b * _BLOCK, min((b + 1) * _BLOCK, n_rows)):
+            i = rows[r]
+            p = params[i] if per_vehicle else params[0]
+            for j in range(n_state):
+                states[0, j] = x[i, j]
+            if quat:
+                status[i] = quat_step_into(states, controls, 0, u[i], dt, p, method, work)
+            elif aero_on:
+                status[i] = ext_step_into(states, controls, 0, u[i], t_step[i], dt, p, method,
+                                          a, ext[i], work)  # fmt: skip
+            else:
+                status[i] = step_into(states, controls, 0, u[i], dt, p, method, work)
+            for j in range(n_state):
+                out[i, j] = states[1, j]
 
 
 @njit(cache=True, nogil=True)

@@ -284,8 +284,8 @@ class Fleet:
         for i, c in cuts.items():
             path = self.paths[i]
             _vehicle_kernels.delivered_into(
-                self.rotor_speed[i], command[i], t_prev[i], 0.0, kern.lag, self.mix, path.rows,
-                w2_eff[i], u_eff[i],
+                self.rotor_speed[i], command[i], t_prev[i], 0.0, kern.lag, self.mix, self.spin,
+                path.rows, w2_eff[i], u_eff[i],
             )  # fmt: skip
             st, f = path.integrate(
                 self.x[i], out[i], self.rotor_speed[i], command[i], float(t_prev[i]),

@@ -364,7 +364,7 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
         t = self.time
         u = self._u_stage
         _vehicle_kernels.delivered_into(
-            omega0, omega_cmd, t, 0.0, kern.lag, self._mix, self._healthy_rows,
+            omega0, omega_cmd, t, 0.0, kern.lag, self._mix, self._spin, self._healthy_rows,
             self._omega_sq_eff, u,
         )  # fmt: skip
         self._controls[k] = u

@@ -562,8 +562,9 @@ class NonlinearQuadrotorEnv(gym.Env):
             u_eff = np.empty(CONTROL_SIZE)
             kern = self._kernels
             _vehicle_kernels.delivered_into(
-                omega0, rotor_command, t_prev, 0.0, kern.lag, self._mix, path.rows, w2_eff, u_eff
-            )
+                omega0, rotor_command, t_prev, 0.0, kern.lag, self._mix, self._spin, path.rows,
+                w2_eff, u_eff,
+            )  # fmt: skip
             self._controls[k] = u_eff
             status, piece_fired = path.integrate(
                 x_prev, out, omega0, rotor_command, t_prev, t_next, self._dt, cuts,
