@@ -1,0 +1,35 @@
+"""docs/architecture.md names every module of src/quadsim, and the kernel choice lives in one place."""
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+SRC = ROOT / "src" / "quadsim"
+
+
+def _modules() -> list[str]:
+    names = []
+    for path in sorted(SRC.rglob("*.py")):
+        parts = path.relative_to(SRC.parent).with_suffix("").parts
+        if parts[-1] == "__init__" and len(parts) > 2:
+            parts = parts[:-1]  # a subpackage's __init__ is the package itself
+        names.append(".".join(parts))
+    return names
+
+
+def test_every_module_is_on_the_architecture_page():
+    page = (ROOT / "docs" / "architecture.md").read_text()
+    listed = set(re.findall(r"`(quadsim(?:\.\w+)+)`", page))
+    missing = [name for name in _modules() if name not in listed]
+    assert not missing, f"docs/architecture.md does not list {missing}"
+
+
+def test_no_front_end_builds_its_own_integrator_table():
+    # The integrator ids and the fast-step rows are defined in quadsim.kernel_table only.
+    offenders = []
+    for path in SRC.rglob("*.py"):
+        text = path.read_text()
+        pattern = r"Integrator\.EULER\s*:\s*_kernels\.METHOD"
+        if path.name != "kernel_table.py" and re.search(pattern, text):
+            offenders.append(str(path.relative_to(ROOT)))
+    assert not offenders, offenders
