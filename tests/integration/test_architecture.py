@@ -1,4 +1,4 @@
-"""docs/architecture.md names every module of src/quadsim, and the kernel choice lives in one place."""
+"""docs/architecture.md names every module, and the kernel choice lives in one place."""
 
 import re
 from pathlib import Path
