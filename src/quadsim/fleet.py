@@ -144,6 +144,7 @@ class Fleet:
         self.x[index] = x0
         self.k[index] = 0
         self.rotor_speed[index] = self.omega0 if self.omega0.ndim == 1 else self.omega0[index]
+        self.ext[index] = 0.0
         if self.turbulence is not None:
             series = dataclasses.replace(self.turbulence, seed=turbulence_seed)
             self._generators[index] = series.generator(self.dt)
@@ -226,7 +227,7 @@ class Fleet:
         u_eff[direct] = virtual[direct]
         w2_eff[direct] = self.w2[direct]
 
-    def _rotor_commands(self) -> np.ndarray:
+    def rotor_commands(self) -> np.ndarray:
         """Return the held rotor commands: speeds squared, or clipped speeds (motor lag), rad/s."""
         if self.motor is None:
             return self.w2_sat
@@ -272,7 +273,7 @@ class Fleet:
         w2_eff = np.zeros((n, self.n_rotors))
         if direct.any():
             self._fast(virtual, direct, t_prev, out, status, u_eff, w2_eff)
-        command = self._rotor_commands()
+        command = self.rotor_commands()
         if rotor.any():
             _vehicle_kernels.vehicle_steps_batch(
                 np.flatnonzero(rotor), self.x, self.rotor_speed, command, t_prev, self.dt,

@@ -48,6 +48,8 @@ from quadsim.state import STATE_INDEX, STATE_SIZE
 __all__ = [
     "Imu",
     "ImuSpec",
+    "NavigationSensor",
+    "NavigationSensorSpec",
     "RotorSpeedSensor",
     "RotorSpeedSensorSpec",
     "specific_force_body",
@@ -392,3 +394,95 @@ class RotorSpeedSensor:
             return truth + self._spec.noise_std * self._rng.standard_normal(self._n)
 
         return self._pipe.step(sample)
+
+
+@dataclass(frozen=True)
+class NavigationSensorSpec:
+    """Position and velocity fix parameters (frozen, validated), as from GNSS or motion capture.
+
+    Parameters
+    ----------
+    position_noise_std : float
+        Standard deviation of the white noise on each NED position entry per sample, m (>= 0).
+    velocity_noise_std : float
+        Standard deviation of the white noise on each NED velocity entry per sample, m/s (>= 0).
+    rate_hz : float or None
+        Sample rate, Hz (> 0; its period a multiple of the simulation step); ``None``: every step.
+    delay_steps : int
+        Measurement delay, simulation steps (>= 0).
+
+    Raises
+    ------
+    TypeError, ValueError
+        On a non-real, non-finite or out-of-range value (the field is named).
+    """
+
+    position_noise_std: float = 0.0
+    velocity_noise_std: float = 0.0
+    rate_hz: float | None = None
+    delay_steps: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("position_noise_std", "velocity_noise_std"):
+            object.__setattr__(self, name, check_nonnegative(getattr(self, name), name))
+        object.__setattr__(self, "rate_hz", _check_rate(self.rate_hz, "rate_hz"))
+        object.__setattr__(
+            self, "delay_steps", check_nonnegative_int(self.delay_steps, "delay_steps")
+        )
+
+
+class NavigationSensor:
+    """Position (NED, m) and velocity (NED, m/s) fix with white noise, rate and delay.
+
+    Parameters
+    ----------
+    spec : NavigationSensorSpec
+        Noise, rate and delay.
+    dt : float
+        Simulation step, s (> 0): :meth:`measure` is called once per step.
+    rng, seed
+        As for :class:`Imu` (keyword-only; one is needed when a noise is non-zero).
+    """
+
+    def __init__(
+        self,
+        spec: NavigationSensorSpec,
+        dt: float,
+        *,
+        rng: np.random.Generator | None = None,
+        seed: int | None = None,
+    ) -> None:
+        if not isinstance(spec, NavigationSensorSpec):
+            raise TypeError(f"spec must be a NavigationSensorSpec, got {type(spec).__name__}")
+        self._spec = spec
+        self._dt = check_positive(dt, "dt")
+        noisy = spec.position_noise_std > 0.0 or spec.velocity_noise_std > 0.0
+        self._rng = _make_rng(rng, seed, noisy)
+        self._std = np.repeat([spec.position_noise_std, spec.velocity_noise_std], 3)
+        self._pipe = _SampleHoldDelay(
+            _steps_per_sample(spec.rate_hz, self._dt), spec.delay_steps, 6
+        )
+
+    @property
+    def spec(self) -> NavigationSensorSpec:
+        """The parameters (frozen)."""
+        return self._spec
+
+    def reset(self) -> None:
+        """Forget the held and delayed samples (the generator goes on; reseed it to repeat)."""
+        self._pipe.reset()
+
+    def measure(self, position_ned: Any, velocity_ned: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Read the fix at this step: ``(position, velocity)``, NED, m and m/s, (3,) each."""
+        truth = np.concatenate(
+            [as_finite_vector(position_ned, "position_ned", 3),
+             as_finite_vector(velocity_ned, "velocity_ned", 3)]
+        )  # fmt: skip
+
+        def sample() -> np.ndarray:
+            if self._rng is None:
+                return truth
+            return truth + self._std * self._rng.standard_normal(6)
+
+        reading = self._pipe.step(sample)
+        return reading[:3], reading[3:]

@@ -34,7 +34,9 @@ from quadsim.aero import (
 )
 from quadsim.dynamics.quaternion import euler_state_to_quaternion_state
 from quadsim.frames import multirotor_frame
+from quadsim.observation import SensorSuite
 from quadsim.rotors import MotorLag
+from quadsim.sensors import ImuSpec, NavigationSensorSpec, RotorSpeedSensorSpec
 
 N = 3
 X0 = np.array([0.0, 0.0, -5.0, 0.3, -0.2, 0.1, 0.05, -0.04, 0.3, 0.2, -0.1, 0.05])
@@ -60,6 +62,11 @@ DAMAGE = DamageProfile(
 LOSS = DamageProfile([RotorLossEvent(trigger_time=0.055, rotor_id=0)])
 LAG = MotorLag(tau=0.02, rate_max=2e5)
 HEXA = multirotor_frame("hexa_x")
+NOISY_SENSORS = SensorSuite(
+    imu=ImuSpec(gyro_noise_std=0.01, accel_noise_std=0.2, gyro_bias=(0.01, 0.0, -0.02)),
+    rotor_speed=RotorSpeedSensorSpec(noise_std=2.0, delay_steps=2),
+    navigation=NavigationSensorSpec(position_noise_std=0.05, velocity_noise_std=0.1, rate_hz=50.0),
+)
 
 OPTION_SETS = {
     "none": {},
@@ -85,6 +92,15 @@ OPTION_SETS = {
     "quaternion_damage": {"attitude": "quaternion", "damage_profile": DAMAGE},
     "turbulence_damage": {"aero": TURBULENCE, "damage_profile": LOSS},
     "hexa_motor_damage": {"allocator": HEXA, "motor": LAG, "damage_profile": LOSS},
+    "sensors": {"observation": "sensors"},
+    "sensors_noisy_motor_quaternion": {
+        "observation": "sensors",
+        "sensors": NOISY_SENSORS,
+        "motor": LAG,
+        "attitude": "quaternion",
+        "aero": TURBULENCE,
+        "damage_profile": DAMAGE,
+    },
     "everything": {
         "attitude": "quaternion",
         "aero": AeroOptions(
@@ -100,6 +116,8 @@ OPTION_SETS = {
         "allocator": HEXA,
         "saturation": "px4",
         "omega_min": 100.0,
+        "observation": "sensors",
+        "sensors": NOISY_SENSORS,
     },
 }
 
@@ -169,7 +187,8 @@ TASK_SETS = [
 
 @pytest.mark.parametrize("name", TASK_SETS)
 def test_task_vector_env_equals_sync_with_physics_options(name):
-    options = {k: v for k, v in OPTION_SETS[name].items() if k != "damage_profile"}
+    skip = ("damage_profile", "observation", "sensors")  # the task draws its fault; no sensors
+    options = {k: v for k, v in OPTION_SETS[name].items() if k not in skip}
     kwargs = {"episode_steps": 15, **options}
     native = gym.make_vec(
         "QuadrotorFaultRecovery-v0", num_envs=N, vectorization_mode="vector_entry_point", **kwargs

@@ -41,6 +41,7 @@ from quadsim.frames import check_allocator, effectiveness_weighted_inverse
 from quadsim.integrators import Integrator
 from quadsim.kernel_table import METHOD_IDS, vehicle_kernels
 from quadsim.model_quaternion import QUATERNION_NORM_TOLERANCE
+from quadsim.observation import OBSERVATION_KINDS, SensorObserver, SensorSuite
 from quadsim.params import QuadrotorParameters
 from quadsim.rotor_path import RotorPath
 from quadsim.rotors import MotorLag
@@ -59,6 +60,7 @@ __all__ = [
     "RewardFunction",
     "TerminationReason",
     "check_initial_state",
+    "read_sensors",
     "turbulence_episode_seed",
 ]
 
@@ -213,27 +215,34 @@ class NonlinearQuadrotorEnv(gym.Env):
         (bare, saturated, damaged). ``None`` or all terms off: the spec's model, bit for bit.
         Turbulence is reseeded from :attr:`np_random` at every :meth:`reset` (so
         ``reset(seed=...)`` repeats it); before the first reset it uses its own ``seed``.
-        Euler attitude only.
     attitude : {"euler", "quaternion"}
         State of the vehicle (keyword-only). ``"euler"`` (default): the spec's 12-state model,
         unchanged. ``"quaternion"``: the 13-state :class:`~quadsim.QuaternionQuadrotor`
         equations (:mod:`quadsim._quat_kernels`) on every path (bare, saturated, rotor
-        actions, damage, believed damage), with no gimbal lock: only a non-finite state
-        terminates. Not with ``aero`` (``ValueError``).
+        actions, damage, believed damage, aero, motor lag), with no gimbal lock: only a
+        non-finite state terminates.
     motor : MotorLag, optional
-        First-order motor lag (keyword-only; Euler attitude, no damage or believed damage):
-        the rotor speed commands ``sqrt(omega^2)`` of the saturated action, clipped to the
+        First-order motor lag (keyword-only; composes with every other option): the rotor speed
+        commands ``sqrt(omega^2)`` of the saturated action, clipped to the
         motor's limits, are held over the step and followed exactly, as in
         :class:`~quadsim.model_extended.ExtendedQuadrotor` (``motor=...``), composing with
         ``aero``. Rotor speeds start at the hover speed (clipped to the limits) every episode;
         :attr:`rotor_speed` and ``info["rotor_speed"]`` give them (rad/s), and
         ``info["u_virtual_eff"]`` is the ``(T, tau)`` at the start of the step. The allocator
-        must be an :class:`~quadsim.XConfigAllocator`. Default none: rotors act at once.
+        must give ``k_T`` and ``rotor_spin``. Default none: rotors act at once.
     rotor_inertia : float
         Inertia of one rotor, kg*m^2 (>= 0, keyword-only; needs ``motor``): gyroscopic and
         rotor-acceleration torques. Default 0.
+    observation : {"state", "sensors"}
+        What the env observes (keyword-only): ``"state"`` (default, the spec's) or the readings
+        of ``sensors`` (:mod:`quadsim.observation`: gyro, accelerometer, and optionally rotor
+        speeds, position and velocity, with bias, noise, rate and delay, seeded by
+        :meth:`reset`). :attr:`state` still gives the true state.
+    sensors : SensorSuite, optional
+        The sensors of ``observation="sensors"`` (keyword-only); default an ideal IMU only.
     reward_fn : callable, optional
-        ``reward_fn(obs, action, next_obs, info) -> float``.
+        ``reward_fn(state, action, next_state, info) -> float``: the true states before and
+        after the step (the observations, with ``observation="state"``).
     render_mode : {"rgb_array", "human"}, optional
         ``"rgb_array"`` returns an (H, W, 3) uint8 frame drawn with matplotlib (the ``viz``
         extra); ``"human"`` shows it in a window.
@@ -263,6 +272,8 @@ class NonlinearQuadrotorEnv(gym.Env):
         attitude: str = "euler",
         motor: MotorLag | None = None,
         rotor_inertia: float = 0.0,
+        observation: str = "state",
+        sensors: SensorSuite | None = None,
         reward_fn: RewardFunction | None = None,
         render_mode: str | None = None,
     ) -> None:
@@ -356,7 +367,10 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._action_size = CONTROL_SIZE if mode is ActionMode.VIRTUAL else self._n_rotors
 
         size = QUATERNION_STATE_SIZE if quaternion else STATE_SIZE
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float64)
+        self._observer = _make_observer(observation, sensors, step, self._n_rotors, quaternion,
+                                        params.g)  # fmt: skip
+        obs_size = size if self._observer is None else self._observer.size
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_size,), np.float64)
         if mode is ActionMode.VIRTUAL:
             t_max = params.torque_max
             low = np.array([params.thrust_min, -t_max, -t_max, -t_max])
@@ -376,6 +390,8 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._mu_log = np.empty((self._n_steps + 1, self._n_rotors))
         self._figure = None
         self._begin_episode(x0, damage_profile)
+        if self._observer is not None:
+            self._obs = self._sense_at_rest(x0)
 
     def _setup_motor(self, motor: Any, rotor_inertia: Any) -> np.ndarray:
         """Validate the motor options; return the packed lag array of the kernels."""
@@ -475,11 +491,16 @@ class NonlinearQuadrotorEnv(gym.Env):
                 )
         # The manager validates the profile (rotor ids) before it changes anything.
         self._begin_episode(x0, profile)
+        self._ext[:] = 0.0
         super().reset(seed=seed)
         if self._turbulence is not None:
             episode_seed = turbulence_episode_seed(self.np_random)
             turbulence = dataclasses.replace(self._aero.turbulence, seed=episode_seed)
             self._turbulence = turbulence.generator(self._dt)
+        if self._observer is not None:
+            self._observer.reset(turbulence_episode_seed(self.np_random))
+            self._obs = self._sense_at_rest(self._states[0])
+            return self._obs.copy(), {"time": 0.0}
         return self._states[0].copy(), {"time": 0.0}
 
     def inject_event(self, event: DamageEvent) -> None:
@@ -550,6 +571,7 @@ class NonlinearQuadrotorEnv(gym.Env):
             )  # fmt: skip
             u_eff = command.copy()
             w2_eff = self._w2_cmd.copy()
+            omega0, rotor_command = self._rotor_speed_now, self._w2_sat
         else:
             if self._motor is None:
                 omega0, rotor_command = self._rotor_speed_now, self._w2_sat
@@ -598,16 +620,44 @@ class NonlinearQuadrotorEnv(gym.Env):
         if terminated:
             self._ended = _STATUS_REASONS[status]
             info["termination"] = self._ended.value
-            obs = x_prev.copy()
+            state = x_prev.copy()
         else:
             self._k = k + 1
             self._mu_log[k + 1] = 1.0 if mu_end is None else mu_end
-            obs = out.copy()
+            state = out.copy()
+            if self._observer is not None:
+                self._obs = self._sense(out, omega0, rotor_command, t_prev, path.rows, k + 1)
+        obs = state if self._observer is None else self._obs.copy()
         reward = 0.0
         if self._reward_fn is not None:
-            reward = float(self._reward_fn(x_prev.copy(), command.copy(), obs.copy(), info))
+            reward = float(self._reward_fn(x_prev.copy(), command.copy(), state, info))
         truncated = not terminated and self._k >= self._n_steps
         return obs, reward, terminated, truncated, info
+
+    def _sense(
+        self,
+        x: np.ndarray,
+        omega0: np.ndarray,
+        command: np.ndarray,
+        t_step: float,
+        rows: np.ndarray,
+        k: int,
+    ) -> np.ndarray:
+        """Read the sensors at the end of the step that began at ``t_step`` (state ``x``)."""
+        speeds = self._rotor_states[k] if self._motor is not None else None
+        return read_sensors(
+            self._observer, self._kernels, x, omega0, command, t_step, self._dt,
+            self._param_array, self._ext, self._mix, self._spin, rows, speeds,
+        )  # fmt: skip
+
+    def _sense_at_rest(self, x0: np.ndarray) -> np.ndarray:
+        """Return the first observation: the sensors at ``x0``, the rotors at hover speed."""
+        if self._motor is not None:
+            speeds = self._rotor_states[0]
+            return self._sense(x0, speeds, speeds, -self._dt, self._path.rows, 0)
+        hover = np.array([self._params.hover_thrust, 0.0, 0.0, 0.0])
+        command = np.maximum(self._unmix @ hover, 0.0)
+        return self._sense(x0, self._rotor_speed_now, command, -self._dt, self._path.rows, 0)
 
     def _frozen_step(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """After the episode ended: the last state again, nothing advances."""
@@ -615,7 +665,8 @@ class NonlinearQuadrotorEnv(gym.Env):
         terminated = self._ended is not None
         if terminated:
             info["termination"] = self._ended.value
-        return self._states[self._k].copy(), 0.0, terminated, not terminated, info
+        obs = self._states[self._k].copy() if self._observer is None else self._obs.copy()
+        return obs, 0.0, terminated, not terminated, info
 
     # ------------------------------------------------------------------ read-only views
     @property
@@ -807,3 +858,54 @@ def _check_not_gimbal_locked(x0: np.ndarray, name: str) -> None:
 def turbulence_episode_seed(rng: np.random.Generator) -> int:
     """Draw the seed of an episode's turbulence series from an env's generator (one draw)."""
     return int(rng.integers(2**63))
+
+
+def _make_observer(
+    observation: Any, sensors: Any, dt: float, n_rotors: int, quaternion: bool, g: float
+) -> SensorObserver | None:
+    """Validate ``observation`` and ``sensors``; return the sensors' reader, or ``None``."""
+    kind = check_choice(observation, "observation", OBSERVATION_KINDS)
+    if kind == "state":
+        if sensors is not None:
+            raise ValueError(
+                "sensors needs observation='sensors' (with observation='state' the env observes "
+                "its state); got sensors with observation='state'"
+            )
+        return None
+    suite = SensorSuite() if sensors is None else sensors
+    if not isinstance(suite, SensorSuite):
+        raise TypeError(f"sensors must be a SensorSuite or None, got {type(suite).__name__}")
+    return SensorObserver(suite, dt, n_rotors, quaternion, g)
+
+
+def read_sensors(
+    observer: SensorObserver,
+    kernels: Any,
+    x: np.ndarray,
+    omega0: np.ndarray,
+    command: np.ndarray,
+    t_step: float,
+    dt: float,
+    params: np.ndarray,
+    ext: np.ndarray,
+    mix: np.ndarray,
+    spin: np.ndarray,
+    rows: np.ndarray,
+    speeds: np.ndarray | None,
+) -> np.ndarray:
+    """One vehicle's sensor observation at the end of a step (the single and the vector env).
+
+    The accelerometer reads the vehicle's own derivative at ``x`` (the composed right-hand side,
+    :func:`quadsim._vehicle_kernels.vehicle_rhs_into`, with the step's held rotor ``command``
+    at its end, time ``t_step + dt``). ``speeds`` are the motor's rotor speeds (rad/s) at the
+    end of the step, or ``None`` for instant rotors (then ``sqrt(command)``).
+    """
+    x_dot = np.empty_like(x)
+    omega_sq = np.empty(command.shape[0])
+    _vehicle_kernels.vehicle_rhs_into(
+        x, omega0, command, t_step + dt, dt, params, kernels.quaternion, kernels.aero_on,
+        kernels.aero, ext, kernels.lag, mix, spin, rows, x_dot, np.empty(CONTROL_SIZE), omega_sq,
+    )  # fmt: skip
+    if speeds is None:
+        speeds = np.sqrt(np.maximum(command, 0.0))
+    return observer.read(x, x_dot, speeds)

@@ -34,6 +34,7 @@ from quadsim.envs.quadrotor import (
     NonlinearQuadrotorEnv,
     TerminationReason,
     check_initial_state,
+    read_sensors,
     turbulence_episode_seed,
 )
 from quadsim.envs.tasks import (
@@ -43,6 +44,7 @@ from quadsim.envs.tasks import (
     task_reward_terms,
 )
 from quadsim.fleet import Fleet
+from quadsim.observation import SensorObserver
 
 __all__ = [
     "NonlinearQuadrotorVectorEnv",
@@ -194,8 +196,46 @@ class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
         self._n_steps = proto._n_steps
         self._init_spaces(proto.observation_space, proto.action_space)
         self._seed_generators(None)
+        self._observers = None
+        if proto._observer is not None:
+            o = proto._observer
+            self._observers = [
+                SensorObserver(o.suite, proto.dt, self._fleet.n_rotors, self._quaternion, o.g)
+                for _ in range(self.num_envs)
+            ]
+            self._obs = np.empty((self.num_envs, o.size))
         for i in range(self.num_envs):
-            self._fleet.reset(i, self._x0, self._profile, self._turbulence_seed(i))
+            self._reset_sub_env(i, self._x0, self._profile)
+
+    @property
+    def _quaternion(self) -> bool:
+        return self._proto.attitude == "quaternion"
+
+    def _reset_sub_env(self, i: int, x0: np.ndarray, profile: DamageProfile | None) -> None:
+        """Start sub-env ``i``'s episode, drawing its seeds as a single env's reset does."""
+        self._fleet.reset(i, x0, profile, self._turbulence_seed(i))
+        if self._observers is not None:
+            self._observers[i].reset(turbulence_episode_seed(self._rngs[i]))
+            fleet = self._fleet
+            if fleet.motor is not None:
+                omega0 = command = fleet.rotor_speed[i]
+                speeds = omega0
+            else:
+                omega0, speeds = fleet.rotor_speed[i], None
+                hover = np.array([self._proto.params.hover_thrust, 0.0, 0.0, 0.0])
+                command = np.maximum(fleet.unmix @ hover, 0.0)
+            self._obs[i] = self._read(i, omega0, command, -fleet.dt, speeds)
+
+    def _read(self, i, omega0, command, t_step, speeds) -> np.ndarray:
+        """Sub-env ``i``'s sensor observation at the end of the step that began at ``t_step``."""
+        fleet = self._fleet
+        return read_sensors(
+            self._observers[i], fleet.kernels, fleet.x[i], omega0, command, t_step, fleet.dt,
+            fleet.params[0], fleet.ext[i], fleet.mix, fleet.spin, fleet.damage[i], speeds,
+        )  # fmt: skip
+
+    def _observe(self) -> np.ndarray:
+        return self._fleet.x.copy() if self._observers is None else self._obs.copy()
 
     def reset(
         self, *, seed: int | list | None = None, options: dict[str, Any] | None = None
@@ -215,7 +255,7 @@ class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
         mask = np.asarray(options.get("reset_mask", np.ones(n, dtype=bool)))
         if mask.shape != (n,) or mask.dtype != np.bool_:
             raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},)")
-        size = self.single_observation_space.shape[0]
+        size = self._fleet.x.shape[1]
         x0 = np.broadcast_to(self._x0, (n, size))
         if "initial_state" in options:
             given = np.asarray(options["initial_state"])
@@ -251,10 +291,10 @@ class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
         seeds = self._check_seed(seed)
         self._seed_generators(seeds, mask)
         for i in np.flatnonzero(mask):
-            self._fleet.reset(i, x0[i], profiles[i], self._turbulence_seed(i))
+            self._reset_sub_env(i, x0[i], profiles[i])
             self._autoreset[i] = False
             self._ended[i] = False
-        return self._fleet.x.copy(), {"time": np.zeros(n), "_time": mask.copy()}
+        return self._observe(), {"time": np.zeros(n), "_time": mask.copy()}
 
     def step(
         self, actions: Any
@@ -265,8 +305,15 @@ class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
         n = self.num_envs
         resetting = self._autoreset.copy()
         stepped = ~resetting
+        omega0 = fleet.rotor_speed.copy() if self._observers is not None else None
+        t_prev = fleet.t0 + fleet.k * fleet.dt
         res = fleet.step(commands, stepped)
         terminated = stepped & (res["status"] != _kernels.STATUS_OK)
+        if self._observers is not None:
+            command = fleet.rotor_commands()
+            for i in np.flatnonzero(stepped & ~terminated):
+                speeds = None if fleet.motor is None else fleet.rotor_speed[i]
+                self._obs[i] = self._read(i, omega0[i], command[i], t_prev[i], speeds)
         truncated = stepped & ~terminated & (fleet.k >= self._n_steps)
         info: dict[str, Any] = {}
         time = np.where(stepped, res["t_next"], 0.0)
@@ -278,9 +325,9 @@ class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
                 reasons[i] = _REASONS[int(res["status"][i])]
             self._masked(reasons, terminated, info, "termination")
         for i in np.flatnonzero(resetting):
-            fleet.reset(i, self._x0, self._profile, self._turbulence_seed(i))
+            self._reset_sub_env(i, self._x0, self._profile)
         self._autoreset = terminated | truncated
-        return fleet.x.copy(), np.zeros(n), terminated, truncated, info
+        return self._observe(), np.zeros(n), terminated, truncated, info
 
 
 class _TaskVectorEnv(_FleetVectorEnv):
