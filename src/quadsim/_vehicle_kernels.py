@@ -38,7 +38,6 @@ __all__ = [
     "delivered_into",
     "fast_steps_batch",
     "quat_fast_step",
-    "rotor_speeds_batch",
     "rotor_speeds_into",
     "spec_fast_step",
     "vehicle_piece",
@@ -224,14 +223,16 @@ def quat_fast_step(states, controls, k, u, t, dt, p, method, a, ext, work):
 
 @njit(cache=True, nogil=True, parallel=True)
 def vehicle_steps_batch(rows, x, omega0, command, t_step, dt, params, method, quat, aero_on, a,
-                        ext, lag, mix, spin, damage, out, status, omega_sq_eff, u_eff):  # fmt: skip
+                        ext, lag, mix, spin, damage, out, status, omega_sq_eff, u_eff,
+                        speeds_out):  # fmt: skip
     """One whole step (no event inside) of :func:`vehicle_piece` for each vehicle of ``rows``.
 
     Vehicle ``i`` starts at ``x[i]`` and time ``t_step[i]`` with its rotor speeds ``omega0[i]``,
     command ``command[i]``, per-step inputs ``ext[i]`` and damage rows ``damage[i]``; its
     result goes to ``out[i]``, its status to ``status[i]``, and ``omega_sq_eff[i]``,
-    ``u_eff[i]`` get what its rotors deliver at the step's start. ``params`` is (1, 8) or
-    (N, 8). Bit for bit the single env's piece, vehicle by vehicle, in parallel.
+    ``u_eff[i]`` get what its rotors deliver at the step's start, and with the motor lag
+    ``speeds_out[i]`` its rotor speeds at the step's end. ``params`` is (1, 8) or (N, 8). Bit
+    for bit the single env's piece, vehicle by vehicle, in parallel.
     """
     per_vehicle = params.shape[0] > 1
     n_state = x.shape[1]
@@ -250,6 +251,8 @@ def vehicle_steps_batch(rows, x, omega0, command, t_step, dt, params, method, qu
                 x[i], omega0[i], command[i], t_step[i], t_step[i], dt, p, method, quat, aero_on,
                 a, ext[i], lag, mix, spin, damage[i], out[i], work, u, w2e,
             )  # fmt: skip
+            if lag[0] > 0.0:
+                rotor_speeds_into(omega0[i], command[i], dt, lag, speeds_out[i])
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -283,11 +286,3 @@ def fast_steps_batch(rows, x, u, t_step, dt, params, method, quat, aero_on, a, e
                 status[i] = step_into(states, controls, 0, u[i], dt, p, method, work)
             for j in range(n_state):
                 out[i, j] = states[1, j]
-
-
-@njit(cache=True, nogil=True)
-def rotor_speeds_batch(rows, omega0, command, dt, lag, out):
-    """Rotor speeds (rad/s) at the end of a step for each vehicle of ``rows``."""
-    for r in range(rows.shape[0]):
-        i = rows[r]
-        rotor_speeds_into(omega0[i], command[i], dt, lag, out[i])

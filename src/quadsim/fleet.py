@@ -274,11 +274,13 @@ class Fleet:
         if direct.any():
             self._fast(virtual, direct, t_prev, out, status, u_eff, w2_eff)
         command = self.rotor_commands()
+        speeds = None if self.motor is None else self.rotor_speed.copy()
         if rotor.any():
             _vehicle_kernels.vehicle_steps_batch(
                 np.flatnonzero(rotor), self.x, self.rotor_speed, command, t_prev, self.dt,
                 self.params, kern.method, kern.quaternion, kern.aero_on, kern.aero, self.ext,
                 kern.lag, self.mix, self.spin, self.damage, out, status, w2_eff, u_eff,
+                self.rotor_speed if speeds is None else speeds,
             )  # fmt: skip
         work = kern.new_work()
         u_work = np.empty(CONTROL_SIZE)
@@ -294,6 +296,10 @@ class Fleet:
                 u_work,
             )  # fmt: skip
             status[i] = st
+            if speeds is not None:
+                _vehicle_kernels.rotor_speeds_into(
+                    self.rotor_speed[i], command[i], self.dt, kern.lag, speeds[i]
+                )
             if f:
                 fired.setdefault(i, []).extend(f)
             self._sync(i)
@@ -306,12 +312,7 @@ class Fleet:
         if active.any():
             _batch_kernels.effectiveness_rows(self.damage, t_next, np.flatnonzero(active), mu_end)
         ok = stepped & (status == _kernels.STATUS_OK)
-        speeds = None
-        if self.motor is not None:
-            speeds = self.rotor_speed.copy()
-            _vehicle_kernels.rotor_speeds_batch(
-                np.flatnonzero(stepped), self.rotor_speed, command, self.dt, kern.lag, speeds
-            )
+        if speeds is not None:
             self.rotor_speed[ok] = speeds[ok]
         if ok.all():
             self.x = out
