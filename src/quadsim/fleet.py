@@ -16,11 +16,14 @@ import numpy as np
 from quadsim import _batch_kernels, _kernels, _vehicle_kernels
 from quadsim.aero import EXTERNAL_SIZE
 from quadsim.damage.profile import DamageProfile
+from quadsim.fault_profiles import delayed_profile
+from quadsim.frames import effectiveness_weighted_inverse
 from quadsim.integrators import Integrator
 from quadsim.kernel_table import FAST_STEPS, VehicleKernels, vehicle_kernels
 from quadsim.rotor_path import RotorPath
 from quadsim.saturation import (
     STRATEGY_CLIP,
+    command_to_rotors_strategy,
     commands_to_rotors_strategy_batch,
     commands_to_rotors_strategy_serial,
 )
@@ -71,6 +74,10 @@ class Fleet:
         vehicle or (N, n).
     turbulence : DrydenTurbulence, optional
         Each vehicle draws its own series from the seed given to :meth:`reset`.
+    belief : tuple, optional
+        What the allocator believes of the damage, as the env holds it: ``("profile", p)`` (a
+        believed profile) or ``("delay", s)`` (the true profile, ``s`` seconds late); virtual
+        commands are then unmixed with the inverse weighted by the believed ``mu``.
 
     The caller validates everything; this class trusts its input.
     """
@@ -93,6 +100,7 @@ class Fleet:
         spin: np.ndarray | None = None,
         omega0: np.ndarray | None = None,
         turbulence: Any = None,
+        belief: tuple[str, Any] | None = None,
     ) -> None:
         self.n = n
         self.dt = dt
@@ -115,6 +123,9 @@ class Fleet:
         self.omega0 = np.zeros(self.n_rotors) if omega0 is None else omega0
         self.turbulence = turbulence
         self._generators: list[Any] = [None] * n
+        self.belief = belief
+        self.belief_paths = None if belief is None else [RotorPath(self.n_rotors) for _ in range(n)]
+        self._belief_inverse: list[tuple[bytes, np.ndarray] | None] = [None] * n
         self.x = np.empty((n, kernels.state_size))
         self.rotor_speed = np.zeros((n, self.n_rotors))
         self.ext = np.zeros((n, EXTERNAL_SIZE))
@@ -141,6 +152,12 @@ class Fleet:
         single env draws it from its generator at reset); needed when the fleet has turbulence.
         """
         self.paths[index].reset(profile)
+        if self.belief_paths is not None:
+            kind, value = self.belief
+            believed = value if kind == "profile" else None
+            if kind == "delay" and profile is not None:
+                believed = delayed_profile(profile, value)
+            self.belief_paths[index].reset(believed)
         self.x[index] = x0
         self.k[index] = 0
         self.rotor_speed[index] = self.omega0 if self.omega0.ndim == 1 else self.omega0[index]
@@ -227,6 +244,40 @@ class Fleet:
         u_eff[direct] = virtual[direct]
         w2_eff[direct] = self.w2[direct]
 
+    def _believed_commands(self, virtual, stepped, t_prev, t_next, saturated) -> np.ndarray:
+        """Re-unmix the commands of vehicles whose allocator believes a rotor damaged.
+
+        Returns the per-vehicle flag "believes every rotor healthy" (all True without belief);
+        ``saturated`` is updated for the vehicles re-unmixed.
+        """
+        healthy = np.ones(self.n, dtype=bool)
+        if self.belief_paths is None:
+            return healthy
+        for i in np.flatnonzero(stepped):
+            path = self.belief_paths[i]
+            path.begin(float(t_prev[i]), float(t_next[i]))
+            if path.healthy:
+                continue
+            healthy[i] = False
+            mu = path.mu_at(float(t_prev[i]))
+            key = mu.tobytes()
+            cached = self._belief_inverse[i]
+            if cached is None or cached[0] != key:
+                cached = (key, np.ascontiguousarray(effectiveness_weighted_inverse(self.mix, mu)))
+                self._belief_inverse[i] = cached
+            if self.strategy == STRATEGY_CLIP:
+                flag = _kernels.command_to_rotors(
+                    virtual[i], self.virtual, cached[1], self.w2_min, self.w2_max, self.w2[i],
+                    self.w2_sat[i],
+                )  # fmt: skip
+            else:
+                flag = command_to_rotors_strategy(
+                    virtual[i], cached[1], self.w2_min, self.w2_max, self.strategy, self.w2[i],
+                    self.w2_sat[i],
+                )  # fmt: skip
+            saturated[i] = flag == 1
+        return healthy
+
     def rotor_commands(self) -> np.ndarray:
         """Return the held rotor commands: speeds squared, or clipped speeds (motor lag), rad/s."""
         if self.motor is None:
@@ -247,6 +298,7 @@ class Fleet:
         saturated = self.commands(virtual)
         t_prev = self.t0 + self.k * self.dt
         t_next = self.t0 + (self.k + 1) * self.dt
+        believed_healthy = self._believed_commands(virtual, stepped, t_prev, t_next, saturated)
         fired: dict[int, list] = {}
         cuts: dict[int, list[float]] = {}
         active = stepped & self.active
@@ -262,7 +314,7 @@ class Fleet:
                 self.ext[i, 6:9] = self._generators[i].next()
         no_cuts = np.ones(n, dtype=bool)
         no_cuts[list(cuts)] = False
-        direct = stepped & self.healthy & ~saturated & no_cuts
+        direct = stepped & self.healthy & ~saturated & no_cuts & believed_healthy
         if not self.virtual or kern.fast is None:
             direct[:] = False
         rotor = stepped & ~direct & no_cuts
@@ -308,6 +360,14 @@ class Fleet:
             if f:
                 fired.setdefault(i, []).extend(f)
             self._sync(i)
+        believed = None
+        if self.belief_paths is not None:
+            believed = {name: np.zeros((n, self.n_rotors)) for name in ("mu", "tau", "mu_floor")}
+            for i in np.flatnonzero(stepped):
+                path = self.belief_paths[i]
+                path.end(float(t_next[i]))
+                for name, value in path.damage_info(float(t_next[i])).items():
+                    believed[name][i] = value
         mu_end = np.ones((n, self.n_rotors))
         if active.any():
             _batch_kernels.effectiveness_rows(self.damage, t_next, np.flatnonzero(active), mu_end)
@@ -327,6 +387,7 @@ class Fleet:
             "saturated": saturated,
             "mu_end": mu_end,
             "rotor_speed": speeds,
+            "believed": believed,
             "fired": fired,
             "active": active,
             "t_next": t_next,
@@ -336,15 +397,9 @@ class Fleet:
     def from_env(cls, n: int, env: Any, callback: Any) -> Fleet:
         """Build a fleet of ``n`` copies of a :class:`~quadsim.NonlinearQuadrotorEnv`'s vehicle.
 
-        Every option of the env comes along (its kernels, motor lag, aerodynamic terms and
-        turbulence, attitude); believed damage (``believed_damage_profile``,
-        ``detection_delay``) is refused by name, as the fleet has no belief bookkeeping.
+        Every option of the env comes along: its kernels, motor lag, aerodynamic terms and
+        turbulence, attitude and believed damage.
         """
-        if env._belief_path is not None:
-            raise ValueError(
-                "believed damage (believed_damage_profile, detection_delay) is not supported by "
-                "the fleet / vector env; got an env with one"
-            )
         motor = env.motor
         turbulence = None if env._aero is None else env._aero.turbulence
         return cls(
@@ -352,5 +407,5 @@ class Fleet:
             allocator=env.allocator, omega_bounds=env.omega_bounds, virtual=env._virtual,
             callback=callback, strategy=env._strategy_id, kernels=env._kernels, motor=motor,
             spin=env._spin, omega0=None if motor is None else env._omega0,
-            turbulence=turbulence,
+            turbulence=turbulence, belief=env._belief,
         )  # fmt: skip

@@ -92,6 +92,14 @@ OPTION_SETS = {
     "quaternion_damage": {"attitude": "quaternion", "damage_profile": DAMAGE},
     "turbulence_damage": {"aero": TURBULENCE, "damage_profile": LOSS},
     "hexa_motor_damage": {"allocator": HEXA, "motor": LAG, "damage_profile": LOSS},
+    "detection_delay": {"detection_delay": 0.03, "damage_profile": LOSS},
+    "believed_profile": {"believed_damage_profile": LOSS, "damage_profile": DAMAGE},
+    "detection_delay_motor_aero": {
+        "detection_delay": 0.02,
+        "damage_profile": DAMAGE,
+        "motor": LAG,
+        "aero": DRAG,
+    },
     "sensors": {"observation": "sensors"},
     "sensors_noisy_motor_quaternion": {
         "observation": "sensors",
@@ -248,7 +256,6 @@ def test_batch_vehicles_equal_single_envs(name):
 @pytest.mark.parametrize(
     ("front_end", "kwargs", "match"),
     [
-        ("vector", {"detection_delay": 0.05, "damage_profile": LOSS}, "believed damage"),
         ("vector", {"reward_fn": lambda *a: 0.0}, "reward_fn is not supported"),
         ("env", {"rotor_inertia": 1e-5}, "rotor_inertia needs motor"),
         ("env", {"saturation": "px4", "action_space": "rotor"}, "saturation='px4' needs"),

@@ -196,10 +196,7 @@ def test_env_validation(kwargs, exc, match):
         NonlinearQuadrotorEnv(np.zeros(12), 5, **kwargs)
 
 
-def test_vector_env_refuses_believed_damage_and_takes_frames():
-    with pytest.raises(ValueError, match="not supported by the fleet"):
-        NonlinearQuadrotorVectorEnv(2, initial_state=np.zeros(12), number_time_steps=5,
-                                    detection_delay=0.0)  # fmt: skip
+def test_vector_env_takes_frames():
     vec = NonlinearQuadrotorVectorEnv(
         2, initial_state=np.zeros(12), number_time_steps=5, action_space="rotor",
         allocator=multirotor_frame("y6"),

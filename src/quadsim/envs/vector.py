@@ -141,14 +141,22 @@ class _FleetVectorEnv(gym.vector.VectorEnv):
         active = res["active"]
         if res["rotor_speed"] is not None:
             self._masked(res["rotor_speed"], stepped, info, "rotor_speed")
-        if active.any():
+        believed = res["believed"]
+        damage_info = active if believed is None else stepped
+        if damage_info.any():
             rows = self._fleet.damage
             mapping: dict[str, Any] = {}
-            self._masked(res["mu_end"], active, mapping, "mu")
-            self._masked(rows[:, 3], active, mapping, "tau")
-            self._masked(rows[:, 2], active, mapping, "mu_floor")
-            info["damage_state"], info["_damage_state"] = mapping, active.copy()
-            self._masked(res["mu_end"], active, info, "rotor_effectiveness")
+            self._masked(res["mu_end"], damage_info, mapping, "mu")
+            self._masked(rows[:, 3], damage_info, mapping, "tau")
+            self._masked(rows[:, 2], damage_info, mapping, "mu_floor")
+            info["damage_state"], info["_damage_state"] = mapping, damage_info.copy()
+            self._masked(res["mu_end"], damage_info, info, "rotor_effectiveness")
+        if believed is not None and stepped.any():
+            mapping = {}
+            for name, value in believed.items():
+                self._masked(value, stepped, mapping, name)
+            info["believed_damage_state"], info["_believed_damage_state"] = mapping, stepped.copy()
+        if active.any():
             self._masked(self._fleet.w2.copy(), active, info, "omega2_cmd")
             self._masked(res["w2_eff"], active, info, "omega2_eff")
         if res["fired"]:
