@@ -9,7 +9,9 @@ entry             shape, dtype          meaning
 ================  ====================  =========================================================
 ``times``         (N+1,) float64        time of each state, s (``k * dt``)
 ``states``        (N+1, 12) float64     state at each time (see :mod:`quadsim.state`: NED m,
-                                        body m/s, ZYX Euler rad, body rad/s)
+                                        body m/s, ZYX Euler rad, body rad/s); (N+1, 13) for
+                                        ``attitude = "quaternion"`` (the unit quaternion
+                                        ``q_w, q_x, q_y, q_z`` in place of the angles)
 ``actions``       (N, 4) float64        the command of each step as given, per ``action_space``:
                                         virtual ``[T, tau_x, tau_y, tau_z]`` (N, N*m), or
                                         rotor speeds squared ((rad/s)^2, (N, n_rotors))
@@ -23,7 +25,8 @@ entry             shape, dtype          meaning
 ================  ====================  =========================================================
 
 The JSON metadata holds ``format`` (``"quadsim-flight-log"``), ``format_version``,
-``quadsim_version``, ``name``, ``dt`` (s), ``integrator``, ``action_space``, ``params`` (the
+``quadsim_version``, ``name``, ``dt`` (s), ``integrator``, ``action_space``, ``attitude``
+(``"euler"`` or ``"quaternion"``; a log without it is ``"euler"``), ``params`` (the
 :class:`~quadsim.QuadrotorParameters` fields), ``allocator`` (``k_T``, ``k_M``,
 ``arm_length``), ``omega_min``/``omega_max`` (rad/s), ``damage_profile`` (a list of event
 records, or ``null``), ``events`` (the events that fired: ``time`` s, ``rotor_id``,
@@ -58,10 +61,11 @@ from quadsim.damage.events import (
     RotorLossEvent,
 )
 from quadsim.damage.profile import DamageProfile
+from quadsim.dynamics.quaternion import QUATERNION_STATE_NAMES
 from quadsim.envs.quadrotor import ActionMode, NonlinearQuadrotorEnv, TerminationReason
 from quadsim.integrators import Integrator
 from quadsim.params import QuadrotorParameters
-from quadsim.state import CONTROL_NAMES, CONTROL_SIZE, STATE_NAMES, STATE_SIZE
+from quadsim.state import CONTROL_NAMES, CONTROL_SIZE, STATE_NAMES
 
 __all__ = [
     "EVENT_KINDS",
@@ -93,8 +97,11 @@ STATE_UNITS: dict[str, str] = {
     **dict.fromkeys(("u_b", "v_b", "w_b"), "m/s"),
     **dict.fromkeys(("phi", "theta", "psi"), "rad"),
     **dict.fromkeys(("p", "q", "r"), "rad/s"),
+    **dict.fromkeys(("q_w", "q_x", "q_y", "q_z"), "1"),
 }
-"""Unit of each state entry, by name."""
+"""Unit of each state entry (Euler and quaternion states), by name."""
+
+_STATE_NAMES = {"euler": STATE_NAMES, "quaternion": QUATERNION_STATE_NAMES}
 
 _CONTROL_UNITS = {"thrust": "N", "tau_x": "N*m", "tau_y": "N*m", "tau_z": "N*m"}
 _ARRAYS = ("times", "states", "actions", "controls", "rotor_commands", "mu")
@@ -201,7 +208,8 @@ class FlightLog:
         (N+1,) time of each state, s.
     states : numpy.ndarray
         (N+1, 12) states (NED position m, body velocity m/s, ZYX Euler angles rad, body rates
-        rad/s).
+        rad/s); (N+1, 13) with ``metadata["attitude"] == "quaternion"`` (the unit quaternion
+        ``[q_w, q_x, q_y, q_z]``, body -> earth, in place of the angles).
     actions : numpy.ndarray
         (N, 4) the command of each step as given to the env (see ``action_space``).
     controls : numpy.ndarray
@@ -243,8 +251,13 @@ class FlightLog:
             raise ValueError(f"times must have shape (N+1,), got {arrays['times'].shape}")
         n_rotors = arrays["mu"].shape[-1] if arrays["mu"].ndim == 2 else -1
         rotor_actions = self.metadata.get("action_space") == ActionMode.ROTOR.value
+        attitude = self.metadata.get("attitude", "euler")
+        if attitude not in _STATE_NAMES:
+            raise ValueError(
+                f"metadata: attitude must be 'euler' or 'quaternion', got {attitude!r}"
+            )
         expected = {
-            "states": (n_states, STATE_SIZE),
+            "states": (n_states, len(_STATE_NAMES[attitude])),
             "actions": (n_states - 1, n_rotors if rotor_actions else CONTROL_SIZE),
             "controls": (n_states - 1, CONTROL_SIZE),
             "rotor_commands": (n_states - 1, n_rotors),
@@ -365,6 +378,7 @@ class FlightLog:
             "dt": dt,
             "integrator": method,
             "action_space": mode,
+            "attitude": getattr(env, "attitude", "euler"),
             "params": asdict(env.params),
             "allocator": _allocator_record(allocator),
             "omega_min": omega_min,
@@ -416,6 +430,16 @@ class FlightLog:
         return self.metadata.get("termination")
 
     @property
+    def attitude(self) -> str:
+        """The attitude of :attr:`states`: ``"euler"`` (12 columns) or ``"quaternion"`` (13)."""
+        return str(self.metadata.get("attitude", "euler"))
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """Names of the columns of :attr:`states` (the Euler or the quaternion model's)."""
+        return _STATE_NAMES[self.attitude]
+
+    @property
     def params(self) -> QuadrotorParameters:
         """The vehicle's parameters (a new object built from the metadata)."""
         return QuadrotorParameters(**self.metadata["params"])
@@ -440,10 +464,10 @@ class FlightLog:
         Raises
         ------
         ValueError
-            If ``name`` is not one of :data:`quadsim.STATE_NAMES`.
+            If ``name`` is not one of :attr:`state_names`.
         """
-        check_choice(name, "name", STATE_NAMES)
-        return self.states[:, STATE_NAMES.index(name)]
+        check_choice(name, "name", self.state_names)
+        return self.states[:, self.state_names.index(name)]
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, FlightLog):
@@ -494,13 +518,14 @@ class FlightLog:
     def column_names(self, *, units: bool = False) -> list[str]:
         """Names of the columns of :meth:`to_csv` and :meth:`to_dataframe`.
 
-        ``time``, the 12 state names, the 4 control names, ``omega2_cmd_M1..``, ``mu_M1..``.
+        ``time``, the state names (:attr:`state_names`), the 4 control names,
+        ``omega2_cmd_M1..``, ``mu_M1..``.
         With ``units=True`` each name is followed by its unit in brackets (``"x_e [m]"``).
         """
         rotors = [f"M{i + 1}" for i in range(self.n_rotors)]
         pairs = [
             ("time", "s"),
-            *((n, STATE_UNITS[n]) for n in STATE_NAMES),
+            *((n, STATE_UNITS[n]) for n in self.state_names),
             *((n, _CONTROL_UNITS[n]) for n in CONTROL_NAMES),
             *((f"omega2_cmd_{m}", "(rad/s)^2") for m in rotors),
             *((f"mu_{m}", "1") for m in rotors),
@@ -508,7 +533,7 @@ class FlightLog:
         return [f"{n} [{u}]" if units else n for n, u in pairs]
 
     def table(self) -> np.ndarray:
-        """All per-time columns as one (N+1, 1 + 12 + 4 + 2 n_rotors) float64 array.
+        """All per-time columns as one (N+1, 1 + n_states + 4 + 2 n_rotors) float64 array.
 
         The controls and rotor commands of a step sit on the row of the step's start time;
         the last row (the final state, no step after it) holds NaN there.
