@@ -5,8 +5,15 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 # A CPU build of PyTorch for the rl extra (an unpinned torch would pull a multi-GB CUDA build).
 TORCH_VERSION ?= 2.13.0
+# The HTML report's tests open it in Debian's Chromium (driven by playwright; no browser download).
+CHROMIUM := /usr/bin/chromium
 
 .PHONY: demo test bench lint clean
+
+$(CHROMIUM):
+	@if [ "$$(id -u)" != 0 ]; then echo "$(CHROMIUM) is missing: run 'make test' as root, or 'apt-get install chromium'" >&2; exit 1; fi
+	DEBIAN_FRONTEND=noninteractive apt-get update -qq
+	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,7 +29,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-test: lint
+test: lint $(CHROMIUM)
 	$(PY) -m pytest -n 2 -q
 
 bench: $(STAMP)

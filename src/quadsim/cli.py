@@ -926,6 +926,51 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     return ExitCode.OK
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    log = _read_log(args.log)
+    from quadsim.viz import rerun_view
+
+    if args.save is not None and Path(args.save).suffix.lower() != ".rrd":
+        raise ScenarioError(f"must end in .rrd, got {args.save!r}", "--save")
+    try:
+        rerun_view.require_rerun()
+        if args.save is None:
+            rerun_view.view_log(log)
+            _say(args, f"{log.name}: {log.n_steps} steps sent to the Rerun viewer")
+        else:
+            written = rerun_view.save_rrd(log, args.save)
+            _say(args, f"{log.name}: {log.n_steps} steps -> {written}")
+    except ImportError as exc:
+        raise _CommandFailedError(str(exc)) from exc
+    except ValueError as exc:
+        raise ScenarioError(str(exc), "LOG") from exc
+    except (OSError, RuntimeError) as exc:
+        raise _CommandFailedError(f"cannot write or open the viewer ({exc})") from exc
+    return ExitCode.OK
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    log = _read_log(args.log)
+    from quadsim.viz import report
+
+    output = Path(args.output) if args.output else Path(args.log).with_suffix(".html")
+    if output.suffix.lower() not in (".html", ".htm"):
+        raise ScenarioError(f"must end in .html, got {str(output)!r}", "--output")
+    if args.frames < 2:
+        raise ScenarioError(f"must be >= 2, got {args.frames}", "--frames")
+    try:
+        report.require_plotly()
+        written = report.write_report(log, output, max_frames=args.frames)
+    except ImportError as exc:
+        raise _CommandFailedError(str(exc)) from exc
+    except ValueError as exc:
+        raise ScenarioError(str(exc), "LOG") from exc
+    except OSError as exc:
+        raise _CommandFailedError(f"cannot write {str(output)!r} ({exc})") from exc
+    _say(args, f"{log.name}: report -> {written}")
+    return ExitCode.OK
+
+
 # ---------------------------------------------------------------------- argument parsing
 def _pair(text: str) -> tuple[str, float]:
     name, sep, value = text.partition("=")
@@ -1008,7 +1053,7 @@ def _available_cpus() -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """Return the ``quadsim`` argument parser (demo, simulate, plot, animate, benchmark-ftc)."""
+    """Return the ``quadsim`` argument parser (demo, simulate, plot, animate, view, report, ...)."""
     from quadsim import __version__
 
     common = argparse.ArgumentParser(add_help=False)
@@ -1143,6 +1188,33 @@ def build_parser() -> argparse.ArgumentParser:
     anim.add_argument("--speed", type=_positive, default=1.0, help="playback speed (1 = real time)")
     anim.add_argument("--dpi", type=_positive, default=80.0, help="frame resolution")
     anim.set_defaults(run=_cmd_animate)
+
+    view = commands.add_parser(
+        "view",
+        parents=[common],
+        help="show a flight log in the Rerun viewer, or save it as .rrd",
+        description="Stream a flight log to Rerun (the 'view' extra): the vehicle in 3-D with "
+        "its rotors coloured by effectiveness, the path, the time series and the damage "
+        "events. Opens the Rerun viewer, or writes a .rrd file with --save. See docs/viewer.md.",
+    )
+    view.add_argument("log", help="flight log (.npz)")
+    view.add_argument("--save", metavar="FILE.rrd", help="write a .rrd file instead of viewing")
+    view.set_defaults(run=_cmd_view)
+
+    rep = commands.add_parser(
+        "report",
+        parents=[common],
+        help="write a self-contained HTML report of a flight log",
+        description="Write one HTML file (the 'report' extra; it opens without a network): a "
+        "3-D replay with a time slider, the time series, the damage events and the metadata. "
+        "See docs/viewer.md.",
+    )
+    rep.add_argument("log", help="flight log (.npz)")
+    rep.add_argument("-o", "--output", help="the .html file (default LOG.html)")
+    rep.add_argument(
+        "--frames", type=_count, default=150, help="replay frames, at most (default 150, >= 2)"
+    )
+    rep.set_defaults(run=_cmd_report)
 
     bench = commands.add_parser(
         "benchmark-ftc",

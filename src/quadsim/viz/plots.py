@@ -27,9 +27,12 @@ _END_COLOR = "tab:red"
 
 
 def _check_log(log: Any) -> FlightLog:
+    """Return the log to draw: a quaternion log as its Euler view (the same rotations)."""
     if not isinstance(log, FlightLog):
         raise TypeError(f"log must be a FlightLog, got {type(log).__name__}")
-    return log
+    from quadsim.viz._flight import euler_log
+
+    return euler_log(log)
 
 
 def _rotor_color(i: int) -> str:
