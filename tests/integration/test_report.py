@@ -1,0 +1,182 @@
+"""quadsim.viz.report: the HTML flight report, opened in Debian's headless Chromium.
+
+The page is checked as a reader gets it: loaded from disk with every network request refused,
+its console free of errors, the 3-D replay's two WebGL scenes and their traces present, the
+slider's frames those of :func:`replay_indices`, a frame after the rotor loss drawing the lost
+rotor red, and a screenshot taken. The file itself: self-contained (no ``src=`` to anything),
+the damage table and the metadata those of the log, written atomically.
+"""
+
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _viewer_flights import LOSS_TIME, N_STEPS, fly
+
+from quadsim.cli import main
+from quadsim.viz.report import REPLAY_DIV_ID, TIMESERIES_DIV_ID, replay_indices, write_report
+
+pytest.importorskip("plotly", reason="plotly is the 'report' extra (make test installs it)")
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_FLAGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory):
+    sync_api = pytest.importorskip(
+        "playwright.sync_api", reason="playwright is in the 'test' extra (make test installs it)"
+    )
+    if not CHROMIUM.exists():
+        pytest.skip(f"Debian's chromium is not at {CHROMIUM} (make test installs it)")
+    profile = tmp_path_factory.mktemp("chromium-profile")  # a fresh --user-data-dir
+    with sync_api.sync_playwright() as playwright:
+        context = playwright.chromium.launch_persistent_context(
+            str(profile), executable_path=str(CHROMIUM), args=CHROMIUM_FLAGS,
+            viewport={"width": 1400, "height": 900},
+        )  # fmt: skip
+        yield context
+        context.close()
+
+
+def open_page(browser, path):
+    """Load the report with the network refused; return (page, console errors, refused urls)."""
+    page = browser.new_page()
+    errors, refused = [], []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+
+    def route(request_route):
+        if request_route.request.url.startswith("file://"):
+            request_route.continue_()
+        else:
+            refused.append(request_route.request.url)
+            request_route.abort()
+
+    page.route("**/*", route)
+    page.goto(path.as_uri())
+    page.wait_for_function(
+        f"() => {{ const g = document.getElementById('{REPLAY_DIV_ID}'); "
+        "return g && g._fullLayout && g._fullLayout.scene && g._fullLayout.scene._scene; }"
+    )
+    return page, errors, refused
+
+
+REPLAY_STATE = f"""() => {{
+  const g = document.getElementById('{REPLAY_DIV_ID}');
+  const s = document.getElementById('{TIMESERIES_DIV_ID}');
+  return {{
+    traces: g.data.map(t => t.name), frames: g._transitionData._frames.map(f => f.name),
+    canvases: g.querySelectorAll('canvas').length,
+    scenes: [!!g._fullLayout.scene._scene, !!g._fullLayout.scene2._scene],
+    sliderSteps: g.layout.sliders[0].steps.length, series: s.data.length,
+  }};
+}}"""
+
+
+def test_report_in_chromium(browser, tmp_path):
+    # A hexacopter with quaternion attitude and a reference: the quad X Euler log's page has
+    # the same code path with fewer traces (its file is checked below); one page load is ~10 s.
+    kind = "hexa_quaternion"
+    log = fly(kind, with_reference=True)
+    path = write_report(log, tmp_path / f"{kind}.html", max_frames=20)
+    page, errors, refused = open_page(browser, path)
+    state = page.evaluate(REPLAY_STATE)
+    n = log.n_rotors
+    vehicle = ["last 2 s", "arms", "nose (body x)", *[f"M{i + 1} disc" for i in range(n)]]
+    static = ["path", *(["reference"] if kind == "hexa_quaternion" else []), "damage events"]
+    assert state["traces"] == [*vehicle, "rotors (mu)", "vehicle", *static]
+    indices = replay_indices(log, 20)
+    assert state["frames"] == [f"{log.times[k]:.3f}" for k in indices]
+    assert state["sliderSteps"] == len(indices)
+    assert state["scenes"] == [True, True] and state["canvases"] >= 1
+    assert state["series"] == 3 + 3 + 3 + 1 + 3 + 2 * n
+    # A frame after the loss: M1's disc is red, its hub an "x"; a healthy rotor is not red.
+    after = next(k for k in indices if log.times[k] > LOSS_TIME)
+    page.evaluate(
+        f"() => Plotly.animate(document.getElementById('{REPLAY_DIV_ID}'), "
+        f"['{log.times[after]:.3f}'], {{frame: {{duration: 0, redraw: true}}, mode: 'immediate'}})"
+    )
+    page.wait_for_timeout(300)
+    drawn = page.evaluate(
+        f"() => {{ const d = document.getElementById('{REPLAY_DIV_ID}').data; "
+        "return [d[3].line.color, d[4].line.color, d[3 + "
+        f"{n}].marker.symbol]; }}"
+    )
+    assert drawn[0] == "rgb(255,0,0)" and drawn[1] != "rgb(255,0,0)"
+    assert drawn[2][0] == "x" and set(drawn[2][1:]) == {"circle"}
+    shot = tmp_path / f"{kind}.png"
+    page.screenshot(path=str(shot))
+    assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 20_000
+    page.close()
+    assert errors == []
+    assert refused == []
+
+
+def test_report_file_is_self_contained(tmp_path):
+    log = fly("quad_euler")
+    text = write_report(log, tmp_path / "quad.html").read_text(encoding="utf-8")
+    assert re.search(r"<script[^>]+src=", text) is None  # plotly's JavaScript is inline
+    assert "<link" not in text
+    assert len(text) > 3_000_000  # plotly.js itself (a few MB)
+    events = text[
+        text.index("<table id='events'>") : text.index("</table>", text.index("id='events'"))
+    ]
+    assert events.count("<tr>") == 1 + len(log.events)
+    for event in log.events:
+        assert f"<td>{event.time:.4f}</td><td>M{event.rotor_id + 1}</td>" in events
+        assert event.label in events
+    assert f"{N_STEPS} steps of 0.01 s" in text
+    metadata = text[text.index("<table id='metadata'>") :]
+    for key in ("integrator", "params", "allocator", "omega_max", "attitude"):
+        assert f"<th>{key}</th>" in metadata
+
+
+def test_replay_indices_cover_the_flight_and_its_events():
+    log = fly("quad_euler")
+    indices = replay_indices(log, 5)
+    event_steps = [round(e.time / log.dt) for e in log.events]
+    assert indices[0] == 0 and indices[-1] == log.n_steps
+    assert set(event_steps) <= set(indices.tolist())
+    assert np.all(np.diff(indices) > 0)
+    np.testing.assert_array_equal(replay_indices(log, 1000), np.arange(log.n_steps + 1))
+    with pytest.raises(ValueError, match="max_frames must be >= 2"):
+        replay_indices(log, 1)
+
+
+def test_write_is_atomic_and_bad_input_leaves_nothing(tmp_path, monkeypatch):
+    log = fly("quad_euler")
+    target = tmp_path / "report.html"
+    target.write_text("old report", encoding="utf-8")
+    monkeypatch.setattr(
+        "quadsim.viz.report._events_table", lambda view: (_ for _ in ()).throw(OSError("disk"))
+    )
+    with pytest.raises(OSError, match="disk"):
+        write_report(log, target)
+    monkeypatch.undo()
+    assert target.read_text(encoding="utf-8") == "old report"
+    with pytest.raises(ValueError, match=r"must end in \.html"):
+        write_report(log, tmp_path / "report.pdf")
+    with pytest.raises(TypeError, match="log must be a FlightLog"):
+        write_report("log.npz", tmp_path / "x.html")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report.html"]
+
+
+def test_cli_report(tmp_path, capsys, monkeypatch):
+    source = fly("hexa_quaternion").save(tmp_path / "hexa.npz")
+    assert main(["report", str(source), "--frames", "10"]) == 0
+    assert (tmp_path / "hexa.html").exists()
+    assert "hexa.html" in capsys.readouterr().out
+    assert main(["report", str(source), "-o", str(tmp_path / "hexa.txt")]) == 2
+    assert "--output: must end in .html" in capsys.readouterr().err
+    assert main(["report", str(source), "--frames", "1"]) == 2
+    monkeypatch.setitem(sys.modules, "plotly", None)
+    monkeypatch.setitem(sys.modules, "plotly.graph_objects", None)
+    assert main(["report", str(source), "-o", str(tmp_path / "again.html")]) == 1
+    assert "'report' extra" in capsys.readouterr().err
+    assert not (tmp_path / "again.html").exists()
