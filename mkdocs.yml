@@ -11,6 +11,7 @@ nav:
   - Home: index.md
   - Quick start: quickstart.md
   - Command line: cli.md
+  - Seeing a flight: viewer.md
   - Theory: theory.md
   - Conventions: conventions.md
   - Allocation: allocation.md

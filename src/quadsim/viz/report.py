@@ -140,7 +140,7 @@ def _vehicle_traces(go: Any, view: FlightView, k: int, discs: list[np.ndarray]) 
     traces.append(
         go.Scatter3d(
             x=hubs[:, 0], y=hubs[:, 1], z=hubs[:, 2], mode="markers+text", name="rotors (mu)",
-            text=labels, textposition="top center",
+            text=labels, textposition="top center", textfont={"size": 12},
             hovertext=[f"M{i + 1}: mu = {m:.3f}" for i, m in enumerate(mu)], hoverinfo="text",
             marker={
                 "size": [9 if x else 5 for x in lost],
@@ -220,7 +220,7 @@ def _replay_figure(go: Any, view: FlightView, indices: np.ndarray) -> Any:
     redraw = {"frame": {"duration": 0, "redraw": True}, "mode": "immediate"}
     slider = {
         "active": 0,
-        "currentvalue": {"prefix": "t = ", "suffix": " s", "font": {"size": 14}},
+        "currentvalue": {"prefix": "t = ", "suffix": " s", "font": {"size": 14, "color": "#222"}},
         "font": {"size": 1, "color": "rgba(0,0,0,0)"},  # one label per frame: too many to read
         "ticklen": 2,
         "pad": {"t": 30},
@@ -258,12 +258,12 @@ def _replay_figure(go: Any, view: FlightView, indices: np.ndarray) -> Any:
     extent = np.ptp(path, axis=0).max() / 2.0 + _VIEW_HALF_SPAN
     middle = (path.max(axis=0) + path.min(axis=0)) / 2.0
     figure.update_layout(
-        height=640,
+        height=700,
         margin={"l": 0, "r": 0, "t": 40, "b": 0},
         scene={
             "domain": {"x": [0.0, 0.55], "y": [0.12, 1.0]},
             "aspectmode": "cube",
-            "camera": {"eye": {"x": 1.0, "y": -1.3, "z": 0.7}},
+            "camera": {"eye": {"x": 1.25, "y": -1.5, "z": 0.8}},
             **{key: {**title, **start[key]} for key, title in _axis_titles().items()},
         },
         scene2={
