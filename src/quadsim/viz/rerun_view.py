@@ -59,6 +59,12 @@ _ARM_COLOR = (40, 40, 40)
 _NOSE_COLOR = (31, 119, 180)
 _PATH_COLOR = (150, 150, 150)
 _REFERENCE_COLOR = (31, 119, 180)
+_EYE_OFFSET = np.array([-1.8, -1.8, -0.9])  # m, NED: south-west of the vehicle and above it
+_AXIS_COLORS = [(31, 119, 180), (255, 127, 14), (44, 160, 44)]  # x, y, z (or roll, pitch, yaw)
+_ROTOR_COLORS = [
+    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40),
+    (148, 103, 189), (140, 86, 75), (227, 119, 194), (127, 127, 127),
+]  # fmt: skip
 _SERIES = {
     "position": (("x_e", "y_e", "z_e"), "m"),
     "attitude": (("phi", "theta", "psi"), "deg"),
@@ -94,8 +100,13 @@ def _xyzw(states: np.ndarray) -> np.ndarray:
     return np.concatenate([q[..., 1:4], q[..., 0:1]], axis=-1)
 
 
-def _blueprint() -> Any:
+def _blueprint(start: np.ndarray) -> Any:
+    """Return the layout: the 3-D view (looking at ``start``, NED m; tracking), the plots."""
     import rerun.blueprint as rrb
+
+    eye = rrb.EyeControls3D(
+        position=start + _EYE_OFFSET, look_target=start, tracking_entity="world/vehicle"
+    )
 
     series = [
         rrb.TimeSeriesView(origin=f"timeseries/{name}", name=name)
@@ -104,7 +115,7 @@ def _blueprint() -> Any:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial3DView(origin="world", name="vehicle"),
+                rrb.Spatial3DView(origin="world", name="vehicle", eye_controls=eye),
                 rrb.TextLogView(origin="events", name="damage events"),
                 row_shares=[4, 1],
             ),
@@ -142,12 +153,16 @@ def _log_static(rec: Any, hubs: np.ndarray, directions: np.ndarray, radius: floa
     for name, (names, unit) in _SERIES.items():
         rec.log(
             f"timeseries/{name}",
-            rr.SeriesLines(names=[f"{s} ({unit})" for s in names]),
+            rr.SeriesLines(
+                names=[f"{s} ({unit})" for s in names], colors=_AXIS_COLORS[: len(names)]
+            ),
             static=True,
         )
     speed_names = [f"{m} (rad/s)" for m in rotors]
-    rec.log("timeseries/rotor_speed", rr.SeriesLines(names=speed_names), static=True)
-    rec.log("timeseries/mu", rr.SeriesLines(names=[f"mu {m}" for m in rotors]), static=True)
+    colors = [_ROTOR_COLORS[i % len(_ROTOR_COLORS)] for i in range(n)]
+    rec.log("timeseries/rotor_speed", rr.SeriesLines(names=speed_names, colors=colors), static=True)
+    mu_names = [f"mu {m}" for m in rotors]
+    rec.log("timeseries/mu", rr.SeriesLines(names=mu_names, colors=colors), static=True)
 
 
 def _event_text(event: Any) -> str:
@@ -182,7 +197,10 @@ def record_log(log: FlightLog, recording: Any, *, reference: Any = None) -> None
     n = view.n_rotors
     n_states = view.times.shape[0]
     n_steps = n_states - 1
-    rec.send_blueprint(_blueprint())
+    first = view.positions[0]
+    if view.events:  # look where the first event happens
+        first = view.positions[min(n_steps, int(np.searchsorted(view.times, view.events[0].time)))]
+    rec.send_blueprint(_blueprint(first))
     _log_static(rec, view.hubs, view.thrust_directions, view.disc_radius)
     rec.log("world/trajectory", rr.LineStrips3D([view.positions], colors=_PATH_COLOR), static=True)
     if view.reference is not None:
@@ -434,12 +452,14 @@ class RerunRecorder(gym.Wrapper):
             hubs, directions = rotor_geometry(sim.allocator)
             self._hubs = hubs
             radius = 0.35 * float(np.max(np.linalg.norm(hubs[:, :2], axis=1)))
-            self._rec.send_blueprint(_blueprint())
+            self._rec.send_blueprint(_blueprint(sim.state[0:3]))
             _log_static(self._rec, hubs, directions, radius)
             if self._reference is not None:
                 self._rec.log(
                     "timeseries/reference",
-                    rr.SeriesLines(names=["x_ref (m)", "y_ref (m)", "z_ref (m)"]),
+                    rr.SeriesLines(
+                        names=["x_ref (m)", "y_ref (m)", "z_ref (m)"], colors=_AXIS_COLORS
+                    ),
                     static=True,
                 )
             self._static_sent = True
