@@ -180,3 +180,57 @@ def test_cli_report(tmp_path, capsys, monkeypatch):
     assert main(["report", str(source), "-o", str(tmp_path / "again.html")]) == 1
     assert "'report' extra" in capsys.readouterr().err
     assert not (tmp_path / "again.html").exists()
+
+
+@pytest.mark.parametrize("kind", ["quad_euler", "hexa_quaternion", "octo_rotor"])
+def test_replay_draws_each_rotor_where_the_model_puts_it(kind):
+    import plotly.graph_objects as go
+
+    from quadsim.dynamics.euler6dof import rotation_body_to_earth
+    from quadsim.dynamics.quaternion import rotation_from_quaternion
+    from quadsim.viz._flight import FlightView
+    from quadsim.viz.report import _replay_figure
+
+    log = fly(kind)
+    indices = replay_indices(log, 8)
+    figure = _replay_figure(go, FlightView.from_log(log), indices)
+    n = log.n_rotors
+    hubs_body = log.allocator.rotor_positions
+    for frame, k in zip(figure.frames, indices, strict=True):
+        state = log.states[k]
+        if log.attitude == "euler":
+            rotation = rotation_body_to_earth(state[6], state[7], state[8])
+        else:
+            rotation = rotation_from_quaternion(state[6:10])
+        ned = state[0:3] + hubs_body @ rotation.T
+        hubs = frame.data[3 + n]  # the "rotors (mu)" markers
+        np.testing.assert_allclose(hubs.x, ned[:, 1], atol=1e-12)  # east
+        np.testing.assert_allclose(hubs.y, ned[:, 0], atol=1e-12)  # north
+        np.testing.assert_allclose(hubs.z, -ned[:, 2], atol=1e-12)  # up
+        lost = log.mu[k] < 0.05
+        assert [t.endswith(" lost") for t in hubs.text] == lost.tolist()
+        for i in range(n):  # each disc is a circle around its hub
+            disc = frame.data[3 + i]
+            centre = np.array([np.mean(disc.x[:-1]), np.mean(disc.y[:-1]), np.mean(disc.z[:-1])])
+            np.testing.assert_allclose(centre, [hubs.x[i], hubs.y[i], hubs.z[i]], atol=1e-12)
+    assert len(figure.frames) == len(indices)
+
+
+def test_hostile_text_in_a_log_stays_text(tmp_path):
+    import quadsim
+
+    label = "</script><script>window.pwned = 1</script>"
+    profile = quadsim.DamageProfile([quadsim.RotorLossEvent(0.05, 0, label=label)])
+    env = quadsim.NonlinearQuadrotorEnv(
+        quadsim.set_initial_state(z_e=-10.0), 10, damage_profile=profile
+    )
+    env.reset()
+    action = np.array([env.params.hover_thrust, 0.0, 0.0, 0.0])
+    for _ in range(10):
+        env.step(action)
+    from quadsim.logs import FlightLog
+
+    log = FlightLog.from_env(env, [action] * 10, damage_profile=profile, name=f"<b>{label}")
+    text = write_report(log, tmp_path / "evil.html").read_text(encoding="utf-8")
+    assert "window.pwned" in text  # the text is there ...
+    assert "<script>window.pwned" not in text and "<b>" not in text  # ... never as markup

@@ -266,3 +266,20 @@ def test_missing_extra_is_named(tmp_path, monkeypatch, capsys):
     assert main(["view", str(source), "--save", str(tmp_path / "quad.rrd")]) == 1
     assert "'view' extra" in capsys.readouterr().err
     assert not (tmp_path / "quad.rrd").exists()
+
+
+def test_cli_view_sends_the_log_to_a_spawned_viewer(tmp_path, monkeypatch, capsys):
+    # No display here: the spawned viewer is replaced by a file sink, the stream is the same.
+    spawned = []
+
+    def spawn(self, *args, **kwargs):
+        spawned.append(tmp_path / "viewer.rrd")
+        self.save(spawned[-1])
+
+    monkeypatch.setattr(rr.RecordingStream, "spawn", spawn)
+    log = fly("quad_euler")
+    source = log.save(tmp_path / "quad.npz")
+    assert main(["view", str(source)]) == 0
+    assert "sent to the Rerun viewer" in capsys.readouterr().out
+    data = read_rrd(spawned[0])
+    assert column(data["/world/vehicle"]["temporal"], "step") == list(range(log.n_steps + 1))

@@ -323,6 +323,7 @@ def view_log(log: FlightLog, *, reference: Any = None) -> Any:
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"{log.name}")
     rec.spawn()
     record_log(log, rec, reference=reference)
+    rec.flush()
     return rec
 
 
