@@ -234,3 +234,14 @@ def test_hostile_text_in_a_log_stays_text(tmp_path):
     text = write_report(log, tmp_path / "evil.html").read_text(encoding="utf-8")
     assert "window.pwned" in text  # the text is there ...
     assert "<script>window.pwned" not in text and "<b>" not in text  # ... never as markup
+
+
+def test_a_log_of_no_step(tmp_path):
+    import quadsim
+    from quadsim.logs import FlightLog
+
+    env = quadsim.NonlinearQuadrotorEnv(quadsim.set_initial_state(z_e=-10.0), 10)
+    env.reset()
+    log = FlightLog.from_env(env, np.zeros((0, 4)))
+    text = write_report(log, tmp_path / "none.html").read_text(encoding="utf-8")
+    assert "0.000 s in 0 steps" in text and "No damage event fired." in text

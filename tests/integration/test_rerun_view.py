@@ -225,7 +225,7 @@ def test_recorder_refuses_what_is_not_a_quadsim_env():
     with pytest.raises(TypeError, match="NonlinearQuadrotorEnv or a quadsim task env"):
         RerunRecorder(gym.make("CartPole-v1"))
     env = quadsim.NonlinearQuadrotorEnv(quadsim.set_initial_state(), 5)
-    with pytest.raises(TypeError, match="reference must be 3 finite numbers"):
+    with pytest.raises(ValueError, match="reference must be 3 finite numbers"):
         RerunRecorder(env, reference=[0.0, np.nan, 1.0])
 
 
@@ -283,3 +283,14 @@ def test_cli_view_sends_the_log_to_a_spawned_viewer(tmp_path, monkeypatch, capsy
     assert "sent to the Rerun viewer" in capsys.readouterr().out
     data = read_rrd(spawned[0])
     assert column(data["/world/vehicle"]["temporal"], "step") == list(range(log.n_steps + 1))
+
+
+def test_a_log_of_no_step(tmp_path):
+    env = quadsim.NonlinearQuadrotorEnv(quadsim.set_initial_state(z_e=-10.0), 10)
+    env.reset()
+    from quadsim.logs import FlightLog
+
+    log = FlightLog.from_env(env, np.zeros((0, 4)))
+    data = read_rrd(save_rrd(log, tmp_path / "none.rrd"))
+    assert column(data["/world/vehicle"]["temporal"], "step") == [0]
+    assert data.get("/timeseries/thrust", {"temporal": []})["temporal"] == []

@@ -27,6 +27,7 @@ __all__ = [
     "LOST_MU",
     "REFERENCE_KEY",
     "FlightView",
+    "disc_radius",
     "euler_log",
     "mu_colors",
     "rotation_of_states",
@@ -93,6 +94,11 @@ def rotor_geometry(allocator: Any) -> tuple[np.ndarray, np.ndarray]:
     return positions, directions / np.linalg.norm(directions, axis=1, keepdims=True)
 
 
+def disc_radius(hubs: np.ndarray) -> float:
+    """Return the drawn propeller disc radius, m: 0.35 of the longest arm (in the x-y plane)."""
+    return _DISC_FRACTION * float(np.max(np.linalg.norm(hubs[:, :2], axis=1)))
+
+
 def rotor_disc(hub: np.ndarray, thrust_direction: np.ndarray, radius: float) -> np.ndarray:
     """Return the closed outline (25, 3) of a disc around ``hub``, normal to its thrust, body m."""
     normal = thrust_direction / np.linalg.norm(thrust_direction)
@@ -128,6 +134,8 @@ class FlightView:
         Name of the flight.
     times : numpy.ndarray
         (N+1,) s.
+    dt : float
+        Step, s.
     positions : numpy.ndarray
         (N+1, 3) NED m.
     rotations : numpy.ndarray
@@ -155,6 +163,7 @@ class FlightView:
 
     name: str
     times: np.ndarray
+    dt: float
     positions: np.ndarray
     rotations: np.ndarray
     angles: np.ndarray
@@ -213,7 +222,6 @@ class FlightView:
                     f"shape {path.shape}"
                 )
         hubs, directions = rotor_geometry(log.allocator)
-        arm = float(np.max(np.linalg.norm(hubs[:, :2], axis=1)))
         omega_min = float(log.metadata.get("omega_min", 0.0))
         omega_max = float(log.metadata.get("omega_max", np.inf))
         speeds = np.sqrt(np.clip(log.rotor_commands, omega_min**2, omega_max**2))
@@ -221,6 +229,7 @@ class FlightView:
         return cls(
             name=log.name,
             times=log.times,
+            dt=log.dt,
             positions=log.states[:, 0:3],
             rotations=rotation_of_states(log.states),
             angles=angles,
@@ -231,7 +240,7 @@ class FlightView:
             mu=log.mu,
             hubs=hubs,
             thrust_directions=directions,
-            disc_radius=_DISC_FRACTION * arm,
+            disc_radius=disc_radius(hubs),
             reference=path,
             events=log.events,
         )

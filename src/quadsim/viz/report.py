@@ -104,7 +104,7 @@ def _vehicle_traces(go: Any, view: FlightView, k: int, discs: list[np.ndarray]) 
         return ned_to_display(position + body @ rotation.T)
 
     centre = ned_to_display(position)
-    first = max(0, k - round(_TRAIL_SECONDS / max(float(view.times[1] - view.times[0]), 1e-12)))
+    first = max(0, k - round(_TRAIL_SECONDS / view.dt))
     trail = ned_to_display(view.positions[first : k + 1])
     arm = float(np.max(np.linalg.norm(view.hubs[:, :2], axis=1)))
     hubs = to_display(view.hubs)

@@ -42,6 +42,7 @@ from quadsim.logs import FlightLog
 from quadsim.viz._flight import (
     LOST_MU,
     FlightView,
+    disc_radius,
     euler_states,
     mu_colors,
     rotor_disc,
@@ -241,7 +242,7 @@ def record_log(log: FlightLog, recording: Any, *, reference: Any = None) -> None
     )
 
     def series(entity: str, values: np.ndarray, index: list) -> None:
-        values = values.reshape(values.shape[0], -1)
+        values = values.reshape(values.shape[0], int(np.prod(values.shape[1:])))
         rec.send_columns(
             f"timeseries/{entity}",
             indexes=index,
@@ -368,7 +369,9 @@ class RerunRecorder(gym.Wrapper):
     Raises
     ------
     TypeError
-        If ``env`` is not a quadsim env or ``reference`` is neither a point nor callable.
+        If ``env`` is not a quadsim env.
+    ValueError
+        If ``reference`` is neither callable nor 3 finite numbers.
     ImportError
         If rerun-sdk (the ``view`` extra) is missing.
     """
@@ -380,7 +383,7 @@ class RerunRecorder(gym.Wrapper):
         if reference is not None and not callable(reference):
             point = np.asarray(reference, dtype=np.float64)
             if point.shape != (3,) or not np.isfinite(point).all():
-                raise TypeError(
+                raise ValueError(
                     f"reference must be 3 finite numbers (NED m) or a callable, got {reference!r}"
                 )
             self._reference: Callable[[float], np.ndarray] | None = lambda _t: point
@@ -452,7 +455,7 @@ class RerunRecorder(gym.Wrapper):
         if not self._static_sent:
             hubs, directions = rotor_geometry(sim.allocator)
             self._hubs = hubs
-            radius = 0.35 * float(np.max(np.linalg.norm(hubs[:, :2], axis=1)))
+            radius = disc_radius(hubs)
             self._rec.send_blueprint(_blueprint(sim.state[0:3]))
             _log_static(self._rec, hubs, directions, radius)
             if self._reference is not None:
@@ -476,6 +479,11 @@ class RerunRecorder(gym.Wrapper):
         self._rec.log("events", rr.TextLog(f"episode {self._episode} starts", level="INFO"))
         self._log_state(0.0, sim.mu_history[-1])
         return obs, info
+
+    def close(self) -> None:
+        """Flush the recording, then close the env."""
+        self._rec.flush()
+        super().close()
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         """Step the env, then send the step's commands and the new state."""
