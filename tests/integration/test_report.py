@@ -120,7 +120,7 @@ def test_report_in_chromium(browser, tmp_path):
 
 def test_report_file_is_self_contained(tmp_path):
     log = fly("quad_euler")
-    text = write_report(log, tmp_path / "quad.html").read_text(encoding="utf-8")
+    text = write_report(log, tmp_path / "quad.html", max_frames=10).read_text(encoding="utf-8")
     assert re.search(r"<script[^>]+src=", text) is None  # plotly's JavaScript is inline
     assert "<link" not in text
     assert len(text) > 3_000_000  # plotly.js itself (a few MB)
@@ -157,7 +157,7 @@ def test_write_is_atomic_and_bad_input_leaves_nothing(tmp_path, monkeypatch):
         "quadsim.viz.report._events_table", lambda view: (_ for _ in ()).throw(OSError("disk"))
     )
     with pytest.raises(OSError, match="disk"):
-        write_report(log, target)
+        write_report(log, target, max_frames=5)
     monkeypatch.undo()
     assert target.read_text(encoding="utf-8") == "old report"
     with pytest.raises(ValueError, match=r"must end in \.html"):
@@ -231,7 +231,7 @@ def test_hostile_text_in_a_log_stays_text(tmp_path):
     from quadsim.logs import FlightLog
 
     log = FlightLog.from_env(env, [action] * 10, damage_profile=profile, name=f"<b>{label}")
-    text = write_report(log, tmp_path / "evil.html").read_text(encoding="utf-8")
+    text = write_report(log, tmp_path / "evil.html", max_frames=5).read_text(encoding="utf-8")
     assert "window.pwned" in text  # the text is there ...
     assert "<script>window.pwned" not in text and "<b>" not in text  # ... never as markup
 
