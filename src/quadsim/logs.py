@@ -252,7 +252,7 @@ class FlightLog:
         n_rotors = arrays["mu"].shape[-1] if arrays["mu"].ndim == 2 else -1
         rotor_actions = self.metadata.get("action_space") == ActionMode.ROTOR.value
         attitude = self.metadata.get("attitude", "euler")
-        if attitude not in _STATE_NAMES:
+        if not isinstance(attitude, str) or attitude not in _STATE_NAMES:
             raise ValueError(
                 f"metadata: attitude must be 'euler' or 'quaternion', got {attitude!r}"
             )
@@ -378,7 +378,7 @@ class FlightLog:
             "dt": dt,
             "integrator": method,
             "action_space": mode,
-            "attitude": getattr(env, "attitude", "euler"),
+            "attitude": env.attitude,
             "params": asdict(env.params),
             "allocator": _allocator_record(allocator),
             "omega_min": omega_min,

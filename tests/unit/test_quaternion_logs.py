@@ -87,3 +87,10 @@ def test_the_matplotlib_figures_draw_a_quaternion_log(flight):
     np.testing.assert_allclose(roll[0], np.rad2deg(0.3), rtol=1e-12)
     rates = plot_states(log).axes[3].get_lines()[2].get_ydata()
     np.testing.assert_array_equal(rates, np.rad2deg(log.state("r")))
+
+
+def test_an_unhashable_attitude_is_refused_by_name(flight):
+    _, log = flight
+    arrays = (log.times, log.states, log.actions, log.controls, log.rotor_commands, log.mu)
+    with pytest.raises(ValueError, match=r"attitude must be 'euler' or 'quaternion', got \['q'\]"):
+        FlightLog(*arrays, log.events, {**log.metadata, "attitude": ["q"]})
