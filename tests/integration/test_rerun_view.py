@@ -70,8 +70,11 @@ def test_entities_and_timeline_lengths(flight):
         assert column(rows, "step") == list(range(n + 1)), entity
         times = np.array([row["time"].value for row in rows])  # ns
         np.testing.assert_array_equal(times, np.rint(log.times * 1e9).astype(np.int64))
-    for entity in STEP_ENTITIES:
+    virtual = log.metadata["action_space"] == "virtual"
+    commands = ["/timeseries/thrust/command", "/timeseries/torque/command"]
+    for entity in STEP_ENTITIES + (commands if virtual else []):
         assert column(data[entity]["temporal"], "step") == list(range(n)), entity
+    assert virtual == all(entity in data for entity in commands)
     for entity in STATIC_ENTITIES:
         assert data[entity]["static"] and not data[entity]["temporal"], entity
     assert ("/world/reference" in data) == (log.metadata["extra"] != {})
@@ -87,6 +90,12 @@ def test_values_match_the_log(flight):
     thrust = get("/timeseries/thrust", "Scalars:scalars")[:, 0]
     np.testing.assert_array_equal(thrust, log.controls[:, 0])
     np.testing.assert_array_equal(get("/timeseries/torque", "Scalars:scalars"), log.controls[:, 1:])
+    if log.metadata["action_space"] == "virtual":
+        command = get("/timeseries/thrust/command", "Scalars:scalars")[:, 0]
+        np.testing.assert_array_equal(command, log.actions[:, 0])
+        torque = get("/timeseries/torque/command", "Scalars:scalars")
+        np.testing.assert_array_equal(torque, log.actions[:, 1:])
+        assert np.abs(log.controls - log.actions).max() > 1.0  # the loss: delivered != asked
     translation = get("/world/vehicle", "Transform3D:translation")[:, 0]
     np.testing.assert_allclose(translation, log.states[:, :3], rtol=1e-6, atol=1e-6)  # float32
 
@@ -205,6 +214,8 @@ def test_recorder_streams_a_live_env(tmp_path, attitude):
     translation = np.array(column(vehicle, "Transform3D:translation"))[:, 0]
     np.testing.assert_allclose(translation, np.vstack(history)[:, :3], atol=1e-5)
     assert len(data["/timeseries/thrust"]["temporal"]) == 38
+    commanded = np.array(column(data["/timeseries/torque/command"]["temporal"], "Scalars:scalars"))
+    np.testing.assert_array_equal(commanded, np.tile(action[1:], (38, 1)))
     mu = np.array(column(data["/timeseries/mu"]["temporal"], "Scalars:scalars"))
     np.testing.assert_array_equal(mu[:21], make_mu_history(x0, profile, attitude, action))
     texts = [row["TextLog:text"][0] for row in data["/events"]["temporal"]]

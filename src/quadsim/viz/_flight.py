@@ -146,6 +146,9 @@ class FlightView:
         (N+1, 3) body velocity m/s and body rates rad/s.
     controls : numpy.ndarray
         (N, 4) delivered ``[T, tau_x, tau_y, tau_z]`` at each step's start, N and N*m.
+    commands : numpy.ndarray or None
+        (N, 4) commanded ``[T, tau_x, tau_y, tau_z]`` (the actions of a virtual-action log),
+        N and N*m; None for rotor-speed actions (their commands are the rotor speeds).
     rotor_speeds : numpy.ndarray
         (N, n) commanded rotor speeds clipped to ``[omega_min, omega_max]``, rad/s (the speed an
         instant rotor runs at under the element-wise clip; the log holds no motor state).
@@ -170,6 +173,7 @@ class FlightView:
     velocities: np.ndarray
     rates: np.ndarray
     controls: np.ndarray
+    commands: np.ndarray | None
     rotor_speeds: np.ndarray
     mu: np.ndarray
     hubs: np.ndarray
@@ -236,6 +240,7 @@ class FlightView:
             velocities=log.states[:, 3:6],
             rates=log.states[:, -3:],
             controls=log.controls,
+            commands=log.actions if log.metadata["action_space"] == "virtual" else None,
             rotor_speeds=speeds,
             mu=log.mu,
             hubs=hubs,

@@ -296,6 +296,7 @@ def _timeseries_figure(view: FlightView) -> Any:
     from plotly.subplots import make_subplots
 
     go = require_plotly()
+    both = "" if view.commands is None else ": delivered, and commanded (dotted)"
     panels = [
         ("position (m)", view.times, [(view.positions[:, i], n) for i, n in
                                       enumerate(("north x_e", "east y_e", "down z_e"))]),
@@ -304,9 +305,9 @@ def _timeseries_figure(view: FlightView) -> Any:
                                         enumerate(("roll phi", "pitch theta", "yaw psi"))]),
         ("body rates (rad/s)", view.times, [(view.rates[:, i], n) for i, n in
                                             enumerate(("p", "q", "r"))]),
-        ("thrust T (N)", view.times[:-1], [(view.controls[:, 0], "T")]),
-        ("torques (N·m)", view.times[:-1], [(view.controls[:, i + 1], n) for i, n in
-                                            enumerate(("tau_x", "tau_y", "tau_z"))]),
+        (f"thrust T (N){both}", view.times[:-1], [(view.controls[:, 0], "T")]),
+        (f"torques (N·m){both}", view.times[:-1],
+         [(view.controls[:, i + 1], n) for i, n in enumerate(("tau_x", "tau_y", "tau_z"))]),
         ("rotor speed (rad/s)", view.times[:-1], [(view.rotor_speeds[:, i], f"M{i + 1}")
                                                   for i in range(view.n_rotors)]),
         ("effectiveness mu", view.times, [(view.mu[:, i], f"mu M{i + 1}")
@@ -326,6 +327,17 @@ def _timeseries_figure(view: FlightView) -> Any:
                     legendgroup=f"row{row}", showlegend=not per_rotor or row == 6,
                 ),
                 row=row, col=1,
+            )  # fmt: skip
+    if view.commands is not None:  # the commands, dotted, over what was delivered
+        names = ("T command", "tau_x command", "tau_y command", "tau_z command")
+        for j, name in enumerate(names):
+            figure.add_trace(
+                go.Scatter(
+                    x=view.times[:-1], y=view.commands[:, j], mode="lines", name=name,
+                    line={"color": _ROTOR_PALETTE[max(0, j - 1)], "dash": "dot"},
+                    legendgroup="row4" if j == 0 else "row5",
+                ),
+                row=4 if j == 0 else 5, col=1,
             )  # fmt: skip
     for event in view.events:
         figure.add_vline(x=float(event.time), line={"dash": "dash", "color": "black", "width": 1})

@@ -20,6 +20,7 @@ entity                         what
 ``timeseries/rates``           ``p, q, r`` rad/s
 ``timeseries/thrust``          delivered ``T`` N
 ``timeseries/torque``          delivered ``tau_x, tau_y, tau_z`` N*m
+``timeseries/*/command``       commanded ``T`` and ``tau`` (virtual actions only)
 ``timeseries/rotor_speed``     commanded rotor speeds after the clip, rad/s
 ``timeseries/mu``              rotor effectiveness
 ``events``                     a text-log entry at each damage event (markers on the timeline)
@@ -127,7 +128,9 @@ def _blueprint(start: np.ndarray) -> Any:
     )
 
 
-def _log_static(rec: Any, hubs: np.ndarray, directions: np.ndarray, radius: float) -> None:
+def _log_static(
+    rec: Any, hubs: np.ndarray, directions: np.ndarray, radius: float, commands: bool
+) -> None:
     """Send what does not move in the body frame, and the series' names and units."""
     import rerun as rr
 
@@ -160,6 +163,21 @@ def _log_static(rec: Any, hubs: np.ndarray, directions: np.ndarray, radius: floa
             static=True,
         )
     speed_names = [f"{m} (rad/s)" for m in rotors]
+    if commands:  # virtual actions: the commanded thrust and torques beside the delivered
+        grey = [(120, 120, 120)]
+        rec.log(
+            "timeseries/thrust/command",
+            rr.SeriesLines(names=["T command (N)"], colors=grey),
+            static=True,
+        )
+        rec.log(
+            "timeseries/torque/command",
+            rr.SeriesLines(
+                names=[f"{s} command (N*m)" for s in ("tau_x", "tau_y", "tau_z")],
+                colors=[tuple(c // 2 for c in color) for color in _AXIS_COLORS],
+            ),
+            static=True,
+        )
     colors = [_ROTOR_COLORS[i % len(_ROTOR_COLORS)] for i in range(n)]
     rec.log("timeseries/rotor_speed", rr.SeriesLines(names=speed_names, colors=colors), static=True)
     mu_names = [f"mu {m}" for m in rotors]
@@ -202,7 +220,7 @@ def record_log(log: FlightLog, recording: Any, *, reference: Any = None) -> None
     if view.events:  # look where the first event happens
         first = view.positions[min(n_steps, int(np.searchsorted(view.times, view.events[0].time)))]
     rec.send_blueprint(_blueprint(first))
-    _log_static(rec, view.hubs, view.thrust_directions, view.disc_radius)
+    _log_static(rec, view.hubs, view.thrust_directions, view.disc_radius, view.commands is not None)
     rec.log("world/trajectory", rr.LineStrips3D([view.positions], colors=_PATH_COLOR), static=True)
     if view.reference is not None:
         rec.log(
@@ -256,6 +274,9 @@ def record_log(log: FlightLog, recording: Any, *, reference: Any = None) -> None
     series("rates", view.rates, state_index)
     series("thrust", view.controls[:, 0], step_index)
     series("torque", view.controls[:, 1:4], step_index)
+    if view.commands is not None:
+        series("thrust/command", view.commands[:, 0], step_index)
+        series("torque/command", view.commands[:, 1:4], step_index)
     series("rotor_speed", view.rotor_speeds, step_index)
     series("mu", view.mu, state_index)
     for event in view.events:
@@ -457,7 +478,7 @@ class RerunRecorder(gym.Wrapper):
             self._hubs = hubs
             radius = disc_radius(hubs)
             self._rec.send_blueprint(_blueprint(sim.state[0:3]))
-            _log_static(self._rec, hubs, directions, radius)
+            _log_static(self._rec, hubs, directions, radius, sim.action_mode == "virtual")
             if self._reference is not None:
                 self._rec.log(
                     "timeseries/reference",
@@ -507,6 +528,9 @@ class RerunRecorder(gym.Wrapper):
         rec.log("timeseries/thrust", rr.Scalars(control[0:1]))
         rec.log("timeseries/torque", rr.Scalars(control[1:4]))
         rec.log("timeseries/rotor_speed", rr.Scalars(speeds))
+        if sim.action_mode == "virtual":
+            rec.log("timeseries/thrust/command", rr.Scalars(command[0:1]))
+            rec.log("timeseries/torque/command", rr.Scalars(command[1:4]))
         fired = sim.damage_log
         for entry in fired[self._events_seen :]:
             rec.set_time("time", duration=self._offset + entry.time)
