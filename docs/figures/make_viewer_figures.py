@@ -9,6 +9,8 @@ Both are screenshots in Debian's headless Chromium (software WebGL):
   rerun-sdk, serving on the loopback interface), at the end of the 1 s flight.
 """
 
+import os
+import signal
 import socket
 import subprocess
 import sys
@@ -92,7 +94,7 @@ def rerun_screenshot(context, folder: Path) -> None:
         [str(rerun), "--serve-web", "--web-viewer-port", str(web), "--port", str(grpc),
          str(recording)],
         env={"RERUN_ANALYTICS": "0", "PATH": ""}, stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL, start_new_session=True,
     )  # fmt: skip
     try:
         time.sleep(5.0)
@@ -101,8 +103,8 @@ def rerun_screenshot(context, folder: Path) -> None:
         page.wait_for_timeout(20_000)  # the viewer's WebAssembly starts, then draws in software
         page.screenshot(path=str(HERE / "viewer_rerun.png"))
         page.close()
-    finally:
-        server.terminate()
+    finally:  # the `rerun` script runs the viewer binary as a child: stop the whole group
+        os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=10)
 
 
