@@ -498,7 +498,7 @@ class RerunRecorder(gym.Wrapper):
         self._last_time = 0.0
         self._set_time(0.0)
         self._rec.log("events", rr.TextLog(f"episode {self._episode} starts", level="INFO"))
-        self._log_state(0.0, sim.mu_history[-1])
+        self._log_state(0.0, sim.damage_state.mu_at(sim.time))
         return obs, info
 
     def close(self) -> None:
@@ -538,6 +538,5 @@ class RerunRecorder(gym.Wrapper):
         self._events_seen = len(fired)
         self._step += 1
         self._last_time = sim.time
-        mu = np.asarray(info.get("damage_state", np.ones(sim.allocator.n_rotors)), dtype=float)
-        self._log_state(sim.time, mu)
+        self._log_state(sim.time, sim.damage_state.mu_at(sim.time))
         return obs, reward, terminated, truncated, info
