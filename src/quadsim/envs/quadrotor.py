@@ -65,7 +65,7 @@ __all__ = [
 ]
 
 RewardFunction = Callable[[np.ndarray, np.ndarray, np.ndarray, dict], float]
-"""``reward_fn(obs, action, next_obs, info) -> float``."""
+"""``reward_fn(state, action, next_state, info) -> float`` (the true states)."""
 
 
 class ActionMode(str, Enum):
@@ -334,7 +334,8 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._unmix = np.ascontiguousarray(allocator.matrix_inverse)
         self._n_rotors = allocator.n_rotors
         self._spin = np.zeros(self._n_rotors)
-        self._rotor_speed_now = np.zeros(self._n_rotors)
+        # Instant rotors have no speed state; the kernels read zeros in its place.
+        self._no_rotor_state = np.zeros(self._n_rotors)
         self._w2_min = w_min * w_min
         self._w2_max = w_max * w_max
         self._omega_bounds = (w_min, w_max)
@@ -571,10 +572,10 @@ class NonlinearQuadrotorEnv(gym.Env):
             )  # fmt: skip
             u_eff = command.copy()
             w2_eff = self._w2_cmd.copy()
-            omega0, rotor_command = self._rotor_speed_now, self._w2_sat
+            omega0, rotor_command = self._no_rotor_state, self._w2_sat
         else:
             if self._motor is None:
-                omega0, rotor_command = self._rotor_speed_now, self._w2_sat
+                omega0, rotor_command = self._no_rotor_state, self._w2_sat
             else:
                 omega0, rotor_command = self._rotor_states[k], self._omega_cmd
                 motor = self._motor
@@ -657,7 +658,7 @@ class NonlinearQuadrotorEnv(gym.Env):
             return self._sense(x0, speeds, speeds, -self._dt, self._path.rows, 0)
         hover = np.array([self._params.hover_thrust, 0.0, 0.0, 0.0])
         command = np.maximum(self._unmix @ hover, 0.0)
-        return self._sense(x0, self._rotor_speed_now, command, -self._dt, self._path.rows, 0)
+        return self._sense(x0, self._no_rotor_state, command, -self._dt, self._path.rows, 0)
 
     def _frozen_step(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """After the episode ended: the last state again, nothing advances."""
