@@ -29,7 +29,12 @@ from quadsim._kernels import METHOD_EULER, check_step, effectiveness, rhs_into, 
 from quadsim._quat_kernels import finish_quaternion_step, quat_rhs_into, quat_step_into
 from quadsim.aero import aero_wrench
 from quadsim.dynamics.quaternion import quaternion_rotation_entries
-from quadsim.rotors import motor_rate_of_speed, motor_speed_at, rotor_reaction_torque
+from quadsim.rotors import (
+    motor_decayed_speed,
+    motor_rate_of_speed,
+    motor_speed_at,
+    rotor_reaction_torque,
+)
 
 __all__ = [
     "LAG_OFF",
@@ -90,9 +95,18 @@ def delivered_into(omega0, command, t, elapsed, lag, mix, spin, d, omega_sq_eff,
         u[j] = 0.0
     net = 0.0
     net_rate = 0.0
+    lagged = lag[0] > 0.0
+    if lagged:
+        # Off the rate-limit ramp every rotor decays by the same factor: one exp per stage
+        # (motor_speed_at computes this very expression there).
+        decay = math.exp(-elapsed / lag[0])
+        knee = lag[0] * lag[1]
     for i in range(n):
-        if lag[0] > 0.0:
-            w = motor_speed_at(omega0[i], command[i], elapsed, lag[0], lag[1])
+        if lagged:
+            if abs(command[i] - omega0[i]) <= knee:
+                w = motor_decayed_speed(omega0[i], command[i], decay)
+            else:
+                w = motor_speed_at(omega0[i], command[i], elapsed, lag[0], lag[1])
             net += spin[i] * w
             net_rate += spin[i] * motor_rate_of_speed(w, command[i], lag[0], lag[1])
             w2 = w * w
