@@ -33,3 +33,11 @@ def test_no_front_end_builds_its_own_integrator_table():
         if path.name != "kernel_table.py" and re.search(pattern, text):
             offenders.append(str(path.relative_to(ROOT)))
     assert not offenders, offenders
+
+
+def test_the_readme_links_every_page_of_the_site():
+    nav = (ROOT / "mkdocs.yml").read_text()
+    pages = set(re.findall(r":\s+(\S+\.md)\s*$", nav, flags=re.MULTILINE)) - {"index.md"}
+    readme = (ROOT / "README.md").read_text()
+    missing = sorted(page for page in pages if f"(docs/{page})" not in readme)
+    assert not missing, f"README.md does not link {missing}"
