@@ -28,10 +28,12 @@ from quadsim.aero import EXTERNAL_SIZE, AeroOptions, active_aero
 from quadsim.airframes import resolve_airframe, rotor_defaults
 from quadsim.damage.profile import DamageProfile
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
+from quadsim.dynamics.quaternion import QUATERNION_STATE_SIZE
 from quadsim.fleet import Fleet
 from quadsim.frames import check_allocator
 from quadsim.integrators import Integrator
 from quadsim.kernel_table import METHOD_IDS, vehicle_kernels
+from quadsim.model_quaternion import QUATERNION_NORM_TOLERANCE
 from quadsim.params import QuadrotorParameters
 from quadsim.rotors import MotorLag
 from quadsim.saturation import STRATEGY_IDS, check_strategy
@@ -247,6 +249,12 @@ class BatchQuadrotor:
         ``sqrt(m g / (n k_T))`` clipped to the limits.
     damage_event_callback : callable, optional
         ``f(event, state)`` once per fired event (keyword-only).
+    attitude : {"euler", "quaternion"}
+        Vehicle state (keyword-only): the spec's 12-state Euler model (default) or the 13-state
+        quaternion model (``x0`` (N, 13) with unit quaternions, normalised). Quaternion vehicles
+        always take the rotor path (the env's way: rotor limits apply), where every other option
+        composes; each equals :class:`~quadsim.NonlinearQuadrotorEnv` with
+        ``attitude="quaternion"`` bit for bit.
 
     Raises
     ------
@@ -299,11 +307,15 @@ class BatchQuadrotor:
         rotor_inertia: float = 0.0,
         rotor_speed0: Any = None,
         damage_event_callback: Callable[[Any, Any], None] | None = None,
+        attitude: str = "euler",
     ) -> None:
         n = check_nonnegative_int(n_vehicles, "n_vehicles")
         if n == 0:
             raise ValueError("n_vehicles must be >= 1, got 0")
         self._n = n
+        self._quaternion = check_choice(attitude, "attitude", ("euler", "quaternion")) == (
+            "quaternion"
+        )
         x0_arr = self._check_states(x0, "x0")
         method = Integrator(check_choice(integrator, "integrator", [m.value for m in Integrator]))
         self._dt = check_positive(dt, "dt")
@@ -324,7 +336,12 @@ class BatchQuadrotor:
         self._fleet: Fleet | None = None
         self._aero = active_aero(aero)
         self._motor = None
-        rotor_path = command == "rotor" or damage_profile is not None or saturation is not None
+        rotor_path = (
+            command == "rotor"
+            or damage_profile is not None
+            or saturation is not None
+            or self._quaternion
+        )
         physical_aero = self._aero
         if motor is not None or command == "omega":
             self._setup_motor(motor, allocator, frame, rotor_inertia, rotor_speed0)
@@ -459,7 +476,7 @@ class BatchQuadrotor:
         motor = self._motor
         lag = None if motor is None else np.array([motor.tau, motor.rate_max, self._lag[2], 0.0])
         kernels = vehicle_kernels(
-            attitude="euler",
+            attitude="quaternion" if self._quaternion else "euler",
             integrator=self._integrator,
             aero=None if aero is None else aero.as_array(),
             lag=lag,
@@ -480,6 +497,19 @@ class BatchQuadrotor:
 
     # ------------------------------------------------------------------ validation
     def _check_states(self, value: Any, name: str) -> np.ndarray:
+        if self._quaternion:
+            arr = batch_states(value, name, self._n, QUATERNION_STATE_SIZE)
+            quat = arr[:, 6:10]
+            norm = np.sqrt(np.sum(quat * quat, axis=1))
+            bad = np.flatnonzero(np.abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE)
+            if bad.size:
+                raise ValueError(
+                    f"{name}: vehicles {bad[:10].tolist()} have a quaternion [q_w, q_x, q_y, q_z] "
+                    f"of norm {norm[bad[:10]].tolist()}, not unit (within "
+                    f"{QUATERNION_NORM_TOLERANCE})"
+                )
+            arr[:, 6:10] = quat / norm[:, None]
+            return arr
         arr = batch_states(value, name, self._n, STATE_SIZE)
         theta = arr[:, STATE_INDEX["theta"]]
         locked = np.flatnonzero(np.abs(np.cos(theta)) < GIMBAL_LOCK_COS_THRESHOLD)
@@ -575,7 +605,7 @@ class BatchQuadrotor:
             If ``u`` has the wrong shape or a non-finite entry (no vehicle moves).
         """
         u3 = self._check_controls(u, "u", None)
-        self._advance(u3, 1, np.empty((0, self._n, STATE_SIZE)))
+        self._advance(u3, 1, np.empty((0, self._n, self._x.shape[1])))
         return self._x.copy()
 
     def rollout(self, u: Any, n_steps: int, *, return_history: bool = True) -> np.ndarray:
@@ -607,7 +637,7 @@ class BatchQuadrotor:
         """
         n_steps = check_nonnegative_int(n_steps, "n_steps")
         u3 = self._check_controls(u, "u", n_steps)
-        shape = (n_steps + 1 if return_history else 0, self._n, STATE_SIZE)
+        shape = (n_steps + 1 if return_history else 0, self._n, self._x.shape[1])
         history = np.empty(shape)
         self._advance(u3, n_steps, history)
         return history if return_history else self._x.copy()
@@ -635,7 +665,7 @@ class BatchQuadrotor:
     # ------------------------------------------------------------------ read-only views
     @property
     def states(self) -> np.ndarray:
-        """Current states, (N, 12) float64 (a copy)."""
+        """Current states, (N, 12) float64, or (N, 13) with quaternions (a copy)."""
         return self._x.copy()
 
     @property

@@ -215,7 +215,8 @@ def test_task_vector_env_equals_sync_with_physics_options(name):
 BATCH_SETS = [
     "none", "euler_integrator", "aero", "gust", "motor", "motor_inertia", "damage",
     "saturation_px4", "omega_min", "hexa", "airframe", "aero_motor", "aero_damage",
-    "motor_damage", "hexa_motor_damage",
+    "motor_damage", "hexa_motor_damage", "quaternion", "quaternion_aero", "quaternion_motor",
+    "quaternion_damage",
 ]  # fmt: skip
 
 
@@ -225,6 +226,8 @@ def test_batch_vehicles_equal_single_envs(name):
     rng = np.random.default_rng(3)
     steps = 12
     x0 = X0 + rng.normal(0.0, 0.02, (N, 12))
+    if options.get("attitude") == "quaternion":
+        x0 = euler_state_to_quaternion_state(x0)
     batch_kwargs = {k: v for k, v in options.items() if k != "damage_profile"}
     if "motor" in options:
         batch_kwargs["command"] = "omega"
