@@ -228,8 +228,9 @@ class BatchQuadrotor:
         :class:`~quadsim.model_extended.ExtendedQuadrotor` with the same terms bit for bit
         (one compiled call per rollout, the SIMD chunk kernel of
         :mod:`quadsim._batch_aero_kernels`); on the rotor path (``command="rotor"``, damage,
-        saturation) each vehicle equals the env with the same terms, bit for bit. Not with
-        turbulence (``ValueError``: no per-vehicle seeds). With ``motor`` too, the lag kernel.
+        saturation) each vehicle equals the env with the same terms, bit for bit. Turbulence
+        turns the rotor path on: vehicle ``i`` flies the series of ``seed + i`` (the
+        turbulence's seed), restarted by :meth:`reset`. With ``motor`` too, the lag kernel.
         ``None`` or every term off: the spec's kernel, unchanged.
     motor : MotorLag, optional
         First-order motor lag for every vehicle (keyword-only): the rotor speeds become state
@@ -349,12 +350,9 @@ class BatchQuadrotor:
                 self._aero = AeroOptions()
         elif rotor_inertia != 0.0 or rotor_speed0 is not None:
             raise ValueError("rotor_inertia and rotor_speed0 need motor=MotorLag(...)")
+        self._turbulence = None if physical_aero is None else physical_aero.turbulence
+        rotor_path = rotor_path or self._turbulence is not None
         if self._aero is not None:
-            if self._aero.turbulence is not None:
-                raise ValueError(
-                    "aero: BatchQuadrotor does not support turbulence (it has no per-vehicle "
-                    "seeds; the native vector env does); got turbulence set"
-                )
             self._aero_array = self._aero.as_array()
             self._ext = np.zeros(EXTERNAL_SIZE)
         strategy = None if saturation is None else check_strategy(saturation)
@@ -485,7 +483,7 @@ class BatchQuadrotor:
             self._n, dt=self._dt, method=self._method_id, params=self._param_table,
             allocator=allocator, omega_bounds=(w_min, w_max),
             virtual=self._command == "virtual", callback=callback, t0=self._t0,
-            kernels=kernels, motor=motor,
+            kernels=kernels, motor=motor, turbulence=self._turbulence,
             spin=None if motor is None else np.asarray(allocator.rotor_spin, dtype=np.float64),
             omega0=None if motor is None else self._w0,
         )  # fmt: skip
@@ -493,7 +491,9 @@ class BatchQuadrotor:
     def _rearm(self) -> None:
         fleet = self._fleet
         for i in range(self._n):
-            fleet.reset(i, self._x0[i], self._profiles[i])
+            # Vehicle i flies the turbulence series of seed + i: every run repeats it.
+            seed = None if self._turbulence is None else self._turbulence.seed + i
+            fleet.reset(i, self._x0[i], self._profiles[i], seed)
 
     # ------------------------------------------------------------------ validation
     def _check_states(self, value: Any, name: str) -> np.ndarray:

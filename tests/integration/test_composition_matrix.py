@@ -10,6 +10,8 @@ The single env is the reference. Each option set flies, with the same seeded act
 The refused combinations are those of docs/limitations.md, checked at the end.
 """
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -273,3 +275,32 @@ def test_the_documented_refusals_name_both_options(front_end, kwargs, match):
             )
         else:
             NonlinearQuadrotorEnv(**full)
+
+
+def test_batch_turbulence_gives_vehicle_i_the_series_of_seed_plus_i():
+    turbulence = TURBULENCE.turbulence
+    rng = np.random.default_rng(4)
+    x0 = X0 + rng.normal(0.0, 0.02, (N, 12))
+    batch = BatchQuadrotor(N, x0, aero=TURBULENCE)
+    # A raw env that is not reset flies the series of its turbulence's own seed.
+    envs = [
+        NonlinearQuadrotorEnv(
+            x0[i], 20, aero=AeroOptions(
+                turbulence=dataclasses.replace(turbulence, seed=turbulence.seed + i),
+                wind=TURBULENCE.wind,
+            ),
+        )
+        for i in range(N)
+    ]  # fmt: skip
+    actions = [_actions(envs[0], rng, N) for _ in range(20)]
+    for u in actions:
+        batch.step(u)
+        for i, env in enumerate(envs):
+            env.step(u[i])
+    for i, env in enumerate(envs):
+        np.testing.assert_array_equal(batch.states[i], env.state)
+    first = batch.states
+    batch.reset()  # restarts every vehicle's series: the same actions give the same flight
+    for u in actions:
+        batch.step(u)
+    np.testing.assert_array_equal(batch.states, first)

@@ -221,7 +221,5 @@ def test_batch_aero_off_is_the_plain_batch_and_bad_combinations_are_refused():
     u = np.array([HOVER + 0.3, 0.01, 0.0, 0.0])
     plain = BatchQuadrotor(3, X0).rollout(u, 20)
     np.testing.assert_array_equal(BatchQuadrotor(3, X0, aero=AeroOptions()).rollout(u, 20), plain)
-    with pytest.raises(ValueError, match="does not support turbulence"):
-        BatchQuadrotor(2, X0, aero=AeroOptions(turbulence=DrydenTurbulence()))
     with pytest.raises(TypeError, match="aero must be an AeroOptions"):
         BatchQuadrotor(2, X0, aero=RotorDrag())
