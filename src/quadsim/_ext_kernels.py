@@ -23,7 +23,7 @@ from quadsim.aero import aero_wrench
 from quadsim.dynamics.euler6dof import body_to_earth_entries, euler6dof_rhs_trig
 from quadsim.state import CONTROL_SIZE, STATE_SIZE
 
-__all__ = ["ext_rhs_into", "ext_step_into"]
+__all__ = ["add_wrench_into", "ext_rhs_into", "ext_step_into"]
 
 _N_STATE = STATE_SIZE
 _N_CONTROL = CONTROL_SIZE
@@ -54,12 +54,22 @@ def ext_rhs_into(x, u, t, p, a, ext, out):
     )  # fmt: skip
     for i in range(_N_STATE):
         out[i] = d[i]
-    out[3] += f_x / p[0]
-    out[4] += f_y / p[0]
-    out[5] += f_z / p[0]
-    out[9] += m_x / p[2]
-    out[10] += m_y / p[3]
-    out[11] += m_z / p[4]
+    add_wrench_into(out, 3, 9, f_x, f_y, f_z, m_x, m_y, m_z, p)
+
+
+@njit(cache=True, nogil=True)
+def add_wrench_into(out, vel, rate, f_x, f_y, f_z, m_x, m_y, m_z, p):
+    """Add a body force (N) and torque (N*m) to a derivative ``out``.
+
+    ``out[vel:vel + 3]`` (body velocity) gains ``f / m``, ``out[rate:rate + 3]`` (body rates)
+    ``m / J`` per axis; ``p`` the packed parameters.
+    """
+    out[vel] += f_x / p[0]
+    out[vel + 1] += f_y / p[0]
+    out[vel + 2] += f_z / p[0]
+    out[rate] += m_x / p[2]
+    out[rate + 1] += m_y / p[3]
+    out[rate + 2] += m_z / p[4]
 
 
 @njit(cache=True, nogil=True)

@@ -24,7 +24,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from quadsim._ext_kernels import ext_rhs_into, ext_step_into
+from quadsim._ext_kernels import add_wrench_into, ext_rhs_into, ext_step_into
 from quadsim._kernels import METHOD_EULER, check_step, effectiveness, rhs_into, step_into
 from quadsim._quat_kernels import finish_quaternion_step, quat_rhs_into, quat_step_into
 from quadsim.aero import aero_wrench
@@ -71,12 +71,7 @@ def _quat_aero_rhs_into(x, u, t, p, a, ext, out):
         x[2], x[3], x[4], x[5], x[10], x[11], x[12], r11, r12, r13, r21, r22, r23, r31, r32, r33,
         u[0], t, p[0], p[5], p[6], p[7], a, ext,
     )  # fmt: skip
-    out[3] += f_x / p[0]
-    out[4] += f_y / p[0]
-    out[5] += f_z / p[0]
-    out[10] += m_x / p[2]
-    out[11] += m_y / p[3]
-    out[12] += m_z / p[4]
+    add_wrench_into(out, 3, 10, f_x, f_y, f_z, m_x, m_y, m_z, p)
 
 
 @njit(cache=True, nogil=True)
@@ -147,9 +142,7 @@ def vehicle_rhs_into(x, omega0, command, t, elapsed, p, quat, aero_on, a, ext, l
         rate = 9
     if lag[0] > 0.0 and lag[2] != 0.0:
         tau_x, tau_y, tau_z = rotor_reaction_torque(x[rate], x[rate + 1], net, net_rate, lag[2])
-        out[rate] += tau_x / p[2]
-        out[rate + 1] += tau_y / p[3]
-        out[rate + 2] += tau_z / p[4]
+        add_wrench_into(out, 3, rate, 0.0, 0.0, 0.0, tau_x, tau_y, tau_z, p)
 
 
 @njit(cache=True, nogil=True)

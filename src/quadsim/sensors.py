@@ -230,7 +230,28 @@ class _SampleHoldDelay:
         return self._ring[(k + 1) % slots].copy()
 
 
-class Imu:
+class _Sensor:
+    """Shared shell of the sensors: the spec, the step, the noise generator and the pipeline."""
+
+    def _setup(self, spec: Any, dt: float, rng: Any, seed: Any, noisy: bool, size: int) -> None:
+        self._spec = spec
+        self._dt = check_positive(dt, "dt")
+        self._rng = _make_rng(rng, seed, noisy)
+        self._pipe = _SampleHoldDelay(
+            _steps_per_sample(spec.rate_hz, self._dt), spec.delay_steps, size
+        )
+
+    @property
+    def spec(self) -> Any:
+        """The parameters (frozen)."""
+        return self._spec
+
+    def reset(self) -> None:
+        """Forget the held and delayed samples (the generator goes on; reseed it to repeat)."""
+        self._pipe.reset()
+
+
+class Imu(_Sensor):
     """A strapdown IMU at the centre of gravity: gyro and accelerometer (body FRD).
 
     Parameters
@@ -265,25 +286,12 @@ class Imu:
     ) -> None:
         if not isinstance(spec, ImuSpec):
             raise TypeError(f"spec must be an ImuSpec, got {type(spec).__name__}")
-        self._spec = spec
-        self._dt = check_positive(dt, "dt")
+        check_positive(dt, "dt")  # before g, so that errors come in argument order
         self._g = check_positive(g, "g")
         noisy = spec.gyro_noise_std > 0.0 or spec.accel_noise_std > 0.0
-        self._rng = _make_rng(rng, seed, noisy)
+        self._setup(spec, dt, rng, seed, noisy, 6)
         self._std = np.repeat([spec.gyro_noise_std, spec.accel_noise_std], 3)
         self._bias = np.array([*spec.gyro_bias, *spec.accel_bias])
-        self._pipe = _SampleHoldDelay(
-            _steps_per_sample(spec.rate_hz, self._dt), spec.delay_steps, 6
-        )
-
-    @property
-    def spec(self) -> ImuSpec:
-        """The parameters (frozen)."""
-        return self._spec
-
-    def reset(self) -> None:
-        """Forget the held and delayed samples (the generator goes on; reseed it to repeat)."""
-        self._pipe.reset()
 
     def measure(self, x: Any, x_dot: Any) -> tuple[np.ndarray, np.ndarray]:
         """Read the IMU at this step.
@@ -318,7 +326,7 @@ class Imu:
         return self._std * self._rng.standard_normal(6)
 
 
-class RotorSpeedSensor:
+class RotorSpeedSensor(_Sensor):
     """Rotor-speed measurement (for example motor ESC telemetry), rad/s.
 
     Parameters
@@ -355,22 +363,8 @@ class RotorSpeedSensor:
         n = check_nonnegative_int(n_rotors, "n_rotors")
         if n < 1:
             raise ValueError(f"n_rotors must be >= 1, got {n}")
-        self._spec = spec
         self._n = n
-        self._dt = check_positive(dt, "dt")
-        self._rng = _make_rng(rng, seed, spec.noise_std > 0.0)
-        self._pipe = _SampleHoldDelay(
-            _steps_per_sample(spec.rate_hz, self._dt), spec.delay_steps, n
-        )
-
-    @property
-    def spec(self) -> RotorSpeedSensorSpec:
-        """The parameters (frozen)."""
-        return self._spec
-
-    def reset(self) -> None:
-        """Forget the held and delayed samples (the generator goes on; reseed it to repeat)."""
-        self._pipe.reset()
+        self._setup(spec, dt, rng, seed, spec.noise_std > 0.0, n)
 
     def measure(self, omega: Any) -> np.ndarray:
         """Read the rotor speeds at this step.
@@ -431,7 +425,7 @@ class NavigationSensorSpec:
         )
 
 
-class NavigationSensor:
+class NavigationSensor(_Sensor):
     """Position (NED, m) and velocity (NED, m/s) fix with white noise, rate and delay.
 
     Parameters
@@ -454,23 +448,9 @@ class NavigationSensor:
     ) -> None:
         if not isinstance(spec, NavigationSensorSpec):
             raise TypeError(f"spec must be a NavigationSensorSpec, got {type(spec).__name__}")
-        self._spec = spec
-        self._dt = check_positive(dt, "dt")
         noisy = spec.position_noise_std > 0.0 or spec.velocity_noise_std > 0.0
-        self._rng = _make_rng(rng, seed, noisy)
+        self._setup(spec, dt, rng, seed, noisy, 6)
         self._std = np.repeat([spec.position_noise_std, spec.velocity_noise_std], 3)
-        self._pipe = _SampleHoldDelay(
-            _steps_per_sample(spec.rate_hz, self._dt), spec.delay_steps, 6
-        )
-
-    @property
-    def spec(self) -> NavigationSensorSpec:
-        """The parameters (frozen)."""
-        return self._spec
-
-    def reset(self) -> None:
-        """Forget the held and delayed samples (the generator goes on; reseed it to repeat)."""
-        self._pipe.reset()
 
     def measure(self, position_ned: Any, velocity_ned: Any) -> tuple[np.ndarray, np.ndarray]:
         """Read the fix at this step: ``(position, velocity)``, NED, m and m/s, (3,) each."""

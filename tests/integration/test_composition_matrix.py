@@ -15,6 +15,7 @@ import dataclasses
 import gymnasium as gym
 import numpy as np
 import pytest
+from _vector_infos import assert_infos_equal
 
 from quadsim import (
     BatchQuadrotor,
@@ -146,24 +147,12 @@ def _actions(env: NonlinearQuadrotorEnv, rng: np.random.Generator, n: int) -> np
     return hover + rng.normal(0.0, [5.0, 0.4, 0.4, 0.1], (n, 4))
 
 
-def _assert_infos_equal(a: dict, b: dict, where: str) -> None:
-    assert set(a) == set(b), (where, set(a) ^ set(b))
-    for key in a:
-        if isinstance(a[key], dict):
-            _assert_infos_equal(a[key], b[key], f"{where}/{key}")
-        elif a[key].dtype == object:
-            assert list(a[key]) == list(b[key]), (where, key)
-        else:
-            assert a[key].dtype == b[key].dtype, (where, key, a[key].dtype, b[key].dtype)
-            np.testing.assert_array_equal(a[key], b[key], err_msg=f"{where}/{key}")
-
-
 def _fly_both(native: gym.vector.VectorEnv, sync: gym.vector.VectorEnv, actions, steps: int) -> int:
     """Fly both with the same actions (``actions(rng)``); return the count of episode ends."""
     o1, i1 = native.reset(seed=11)
     o2, i2 = sync.reset(seed=11)
     np.testing.assert_array_equal(o1, o2)
-    _assert_infos_equal(i1, i2, "reset")
+    assert_infos_equal(i1, i2, "reset")
     rng = np.random.default_rng(5)
     ended = 0
     for t in range(steps):
@@ -172,7 +161,7 @@ def _fly_both(native: gym.vector.VectorEnv, sync: gym.vector.VectorEnv, actions,
         r2 = sync.step(a)
         for x, y in zip(r1[:4], r2[:4], strict=True):
             np.testing.assert_array_equal(x, y, err_msg=f"step {t}")
-        _assert_infos_equal(r1[4], r2[4], f"step {t}")
+        assert_infos_equal(r1[4], r2[4], f"step {t}")
         ended += int(np.sum(r1[2] | r1[3]))
     return ended
 

@@ -3,6 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+from _vector_infos import assert_infos_equal
 
 from quadsim import (
     LANZON_M1_LOSS,
@@ -15,25 +16,13 @@ from quadsim import (
 N = 6
 
 
-def _assert_infos_equal(a: dict, b: dict, where: str) -> None:
-    assert set(a) == set(b), (where, set(a) ^ set(b))
-    for key in a:
-        if isinstance(a[key], dict):
-            _assert_infos_equal(a[key], b[key], f"{where}/{key}")
-        elif a[key].dtype == object:
-            assert list(a[key]) == list(b[key]), (where, key)
-        else:
-            assert a[key].dtype == b[key].dtype, (where, key, a[key].dtype, b[key].dtype)
-            np.testing.assert_array_equal(a[key], b[key], err_msg=f"{where}/{key}")
-
-
 def _compare(env_id, actions_fn, steps, seed=0, **kwargs):
     native = gym.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point", **kwargs)
     sync = gym.make_vec(env_id, num_envs=N, vectorization_mode="sync", **kwargs)
     o1, i1 = native.reset(seed=seed)
     o2, i2 = sync.reset(seed=seed)
     np.testing.assert_array_equal(o1, o2)
-    _assert_infos_equal(i1, i2, "reset")
+    assert_infos_equal(i1, i2, "reset")
     rng = np.random.default_rng(seed)
     ended = 0
     for t in range(steps):
@@ -42,7 +31,7 @@ def _compare(env_id, actions_fn, steps, seed=0, **kwargs):
         r2 = sync.step(actions)
         for x, y in zip(r1[:4], r2[:4], strict=True):
             np.testing.assert_array_equal(x, y, err_msg=f"step {t}")
-        _assert_infos_equal(r1[4], r2[4], f"step {t}")
+        assert_infos_equal(r1[4], r2[4], f"step {t}")
         ended += int(np.sum(r1[2] | r1[3]))
     native.close()
     sync.close()
