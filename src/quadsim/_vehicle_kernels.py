@@ -47,6 +47,7 @@ __all__ = [
     "spec_fast_step",
     "vehicle_piece",
     "vehicle_rhs_into",
+    "vehicle_step_into",
     "vehicle_steps_batch",
 ]
 
@@ -228,6 +229,24 @@ def quat_fast_step(states, controls, k, u, t, dt, p, method, a, ext, work):
     return quat_step_into(states, controls, k, u, dt, p, method, work)
 
 
+@njit(cache=True, nogil=True)
+def vehicle_step_into(x, omega0, command, t_step, dt, p, method, quat, aero_on, a, ext, lag, mix,
+                      spin, d, out, work, u, omega_sq_eff, u_eff, delivered,
+                      speeds_out):  # fmt: skip
+    """One whole step (no event inside) of :func:`vehicle_piece`, in one compiled call.
+
+    Also writes what the rotors deliver at the step's start (``delivered`` (n,) speeds squared
+    with ``mu``, ``u_eff`` (4,)) and, with the motor lag, the rotor speeds at its end
+    (``speeds_out`` (n,)); the other arguments as for :func:`vehicle_piece`. Returns its status.
+    """
+    delivered_into(omega0, command, t_step, 0.0, lag, mix, spin, d, delivered, u_eff)
+    status = vehicle_piece(x, omega0, command, t_step, t_step, dt, p, method, quat, aero_on, a,
+                           ext, lag, mix, spin, d, out, work, u, omega_sq_eff)  # fmt: skip
+    if lag[0] > 0.0:
+        rotor_speeds_into(omega0, command, dt, lag, speeds_out)
+    return status
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def vehicle_steps_batch(rows, x, omega0, command, t_step, dt, params, method, quat, aero_on, a,
                         ext, lag, mix, spin, damage, out, status, omega_sq_eff, u_eff,
@@ -252,14 +271,11 @@ def vehicle_steps_batch(rows, x, omega0, command, t_step, dt, params, method, qu
         for r in range(b * _BLOCK, min((b + 1) * _BLOCK, n_rows)):
             i = rows[r]
             p = params[i] if per_vehicle else params[0]
-            delivered_into(omega0[i], command[i], t_step[i], 0.0, lag, mix, spin, damage[i],
-                           omega_sq_eff[i], u_eff[i])  # fmt: skip
-            status[i] = vehicle_piece(
-                x[i], omega0[i], command[i], t_step[i], t_step[i], dt, p, method, quat, aero_on,
-                a, ext[i], lag, mix, spin, damage[i], out[i], work, u, w2e,
+            status[i] = vehicle_step_into(
+                x[i], omega0[i], command[i], t_step[i], dt, p, method, quat, aero_on, a, ext[i],
+                lag, mix, spin, damage[i], out[i], work, u, w2e, u_eff[i], omega_sq_eff[i],
+                speeds_out[i],
             )  # fmt: skip
-            if lag[0] > 0.0:
-                rotor_speeds_into(omega0[i], command[i], dt, lag, speeds_out[i])
 
 
 @njit(cache=True, nogil=True, parallel=True)

@@ -385,6 +385,7 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._u_work = np.empty(CONTROL_SIZE)
         self._virtual = mode is ActionMode.VIRTUAL
         self._w2_cmd = np.empty(self._n_rotors)
+        self._w2_scratch = np.empty(self._n_rotors)
         self._w2_sat = np.empty(self._n_rotors)
         self._states = np.empty((self._n_steps + 1, size))
         self._controls = np.empty((self._n_steps, CONTROL_SIZE))
@@ -584,22 +585,32 @@ class NonlinearQuadrotorEnv(gym.Env):
             w2_eff = np.empty(self._n_rotors)
             u_eff = np.empty(CONTROL_SIZE)
             kern = self._kernels
-            _vehicle_kernels.delivered_into(
-                omega0, rotor_command, t_prev, 0.0, kern.lag, self._mix, self._spin, path.rows,
-                w2_eff, u_eff,
-            )  # fmt: skip
+            speeds = self._w2_scratch if self._motor is None else self._rotor_states[k + 1]
+            if not cuts:
+                # The common case in one compiled call: delivered command, step, rotor speeds.
+                status = _vehicle_kernels.vehicle_step_into(
+                    x_prev, omega0, rotor_command, t_prev, self._dt, self._param_array,
+                    self._method_id, kern.quaternion, kern.aero_on, kern.aero, self._ext,
+                    kern.lag, self._mix, self._spin, path.rows, out, self._work, self._u_work,
+                    self._w2_scratch, u_eff, w2_eff, speeds,
+                )  # fmt: skip
+            else:
+                _vehicle_kernels.delivered_into(
+                    omega0, rotor_command, t_prev, 0.0, kern.lag, self._mix, self._spin,
+                    path.rows, w2_eff, u_eff,
+                )  # fmt: skip
+                status, piece_fired = path.integrate(
+                    x_prev, out, omega0, rotor_command, t_prev, t_next, self._dt, cuts,
+                    self._param_array, self._mix, self._spin, self._work, self._u_work,
+                )  # fmt: skip
+                fired += piece_fired
+                if self._motor is not None:
+                    _vehicle_kernels.rotor_speeds_into(
+                        omega0, rotor_command, self._dt, kern.lag, speeds
+                    )
             self._controls[k] = u_eff
-            status, piece_fired = path.integrate(
-                x_prev, out, omega0, rotor_command, t_prev, t_next, self._dt, cuts,
-                self._param_array,
-                self._mix, self._spin, self._work, self._u_work,
-            )  # fmt: skip
-            fired += piece_fired
             if self._motor is not None:
-                _vehicle_kernels.rotor_speeds_into(
-                    omega0, rotor_command, self._dt, kern.lag, self._rotor_states[k + 1]
-                )
-                info["rotor_speed"] = self._rotor_states[k + 1].copy()
+                info["rotor_speed"] = speeds.copy()
         info["u_virtual_eff"] = u_eff
         info["saturated"] = saturated
         mu_end = None
