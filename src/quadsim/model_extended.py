@@ -5,8 +5,8 @@ It is :class:`~quadsim.model.NonlinearQuadrotor` (same state, history, errors an
 lag (:class:`~quadsim.rotors.MotorLag`) that makes the rotor speeds part of the state. A step with
 every term off, no external wrench and no motor runs the spec's own kernel
 (:func:`quadsim._kernels.step_into`), so it is the spec model bit for bit; otherwise it runs
-:func:`quadsim._ext_kernels.ext_step_into`, or :func:`quadsim._vehicle_kernels.vehicle_piece` with
-the motor on.
+the kernels :func:`quadsim.kernel_table.vehicle_kernels` chooses (the aerodynamic whole step, or
+:func:`quadsim._vehicle_kernels.vehicle_piece` with the motor on).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from quadsim import _ext_kernels, _kernels, _vehicle_kernels
+from quadsim import _kernels, _vehicle_kernels
 from quadsim._validation import as_finite_vector, check_choice, check_nonnegative
 from quadsim.aero import EXTERNAL_SIZE, AeroOptions
 from quadsim.airframes import resolve_airframe, rotor_defaults
@@ -139,6 +139,12 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
         self._any_term = aero.any_on
         self._ext = np.zeros(EXTERNAL_SIZE)
         self._turbulence = None if aero.turbulence is None else aero.turbulence.generator(self.dt)
+        # External force and torque (run_step's force_b, torque_b) enter through the aero
+        # right-hand side, so it is on whatever terms are set.
+        self._kernels = vehicle_kernels(
+            attitude="euler", integrator=Integrator(self.integrator), aero=self._aero_array,
+            lag=None,
+        )  # fmt: skip
         self._command = RotorCommand(
             check_choice(command, "command", [c.value for c in RotorCommand])
         )
@@ -201,8 +207,6 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
         self._unmix = np.ascontiguousarray(allocator.matrix_inverse)
         self._spin = np.ascontiguousarray(allocator.rotor_spin, dtype=np.float64)
         inertia = check_nonnegative(rotor_inertia, "rotor_inertia")
-        # External force and torque (run_step's force_b, torque_b) enter through the aero
-        # right-hand side, so it is on whatever terms are set.
         self._kernels = vehicle_kernels(
             attitude="euler",
             integrator=Integrator(self.integrator),
@@ -310,7 +314,7 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
             self._grow()
         if self._turbulence is not None:
             ext[6:9] = self._turbulence.next()
-        status = _ext_kernels.ext_step_into(
+        status = self._kernels.fast(
             self._states, self._controls, k, u_arr, self.time, self.dt, self._param_array,
             self._method_id, self._aero_array, ext, self._work,
         )  # fmt: skip
