@@ -23,6 +23,7 @@ from timing import Timing, measure_block, print_table, row
 
 from quadsim import BatchQuadrotor, QuadrotorParameters, quadrotor_ode_6dof, rk4_step
 from quadsim.aero import AeroOptions, GroundEffect, QuadraticDrag, RotationalDamping, RotorDrag
+from quadsim.damage import WEAR_DEGRADATION_M3
 from quadsim.rotors import MotorLag
 from quadsim.wind import ConstantWind, Gust1Cosine
 
@@ -158,6 +159,12 @@ _LAG = {"motor": MotorLag(tau=0.03, omega_min=0.0, omega_max=1000.0), "command":
 AERO_CASES = {
     "rotor drag + wind": {"aero": _DRAG_WIND},
     "motor lag + rotor drag + wind": {"aero": _DRAG_WIND, **_LAG, "rotor_inertia": 3e-5},
+    "motor lag + rotor drag + wind + wear damage (rotor path)": {
+        "aero": _DRAG_WIND,
+        **_LAG,
+        "rotor_inertia": 3e-5,
+        "damage_profile": WEAR_DEGRADATION_M3,
+    },
     "every deterministic term": {
         "aero": AeroOptions(
             quadratic_drag=QuadraticDrag(0.02, 0.02, 0.04),
