@@ -2,27 +2,13 @@
 
 See docs/cli.md, and docs/ftc-benchmark.md for ``benchmark-ftc``.
 
-``quadsim simulate`` flies one scenario, given by options or by a TOML or YAML scenario file
-(read with :mod:`tomllib` and ``yaml.safe_load``: data only, nothing executed), and writes a
-flight log (:mod:`quadsim.logs`). A scenario file holds, all optional::
-
-    name = "m1-loss"
-    duration = 8.0            # s (default 10, or the rows of the action file times dt)
-    dt = 0.01                 # s
-    integrator = "rk4"        # or "euler"
-    damage = "lanzon_m1_loss" # a preset (case-insensitive) or "none"
-    [airframe]                # QuadrotorParameters fields, plus omega_min / omega_max (rad/s)
-    m = 1.5
-    [initial_state]           # state names of quadsim.STATE_NAMES (SI: m, m/s, rad, rad/s)
-    z_e = -10.0
-    [action]
-    mode = "virtual"          # or "rotor"
-    constant = "hover"        # or four numbers; or file = "commands.csv" (CSV or NPY, N x 4)
-    [[events]]                # more damage events (quadsim.logs.event_from_record records)
-    kind = "damage"
-    trigger_time = 3.0
-    rotor_id = 1
-    mu = 0.7
+``quadsim simulate`` flies one scenario, given by options or by a TOML or YAML scenario file,
+and writes a flight log (:mod:`quadsim.logs`). Scenario files are read by
+:mod:`quadsim.io.scenario`: size and nesting limits first (YAML anchors, aliases and tags
+refused before anything is built), then one declared schema (msgspec), then the physics; the
+keys are listed in docs/cli.md. Every file the command writes goes to a temporary beside its
+target and is renamed (:mod:`quadsim.io.atomic`); an output that would overwrite an input is
+refused before the flight.
 
 Exit codes (:class:`ExitCode`): 0 success, 1 a run that could not finish (a missing optional
 package or movie writer, an unwritable output), 2 bad input (arguments, scenario file or log
@@ -32,32 +18,39 @@ file; the message names the file, line and key).
 from __future__ import annotations
 
 import argparse
-import difflib
+import dataclasses
 import math
 import os
-import re
 import sys
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, fields
 from enum import IntEnum
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from quadsim.allocation import default_allocator
-from quadsim.damage import LANZON_M1_LOSS, LU_M1_50PCT_LOSS, WEAR_DEGRADATION_M3, DamageProfile
-from quadsim.damage.profile import check_event_rotor
+from quadsim.damage import DamageProfile
 from quadsim.envs.quadrotor import ActionMode, NonlinearQuadrotorEnv
 from quadsim.integrators import Integrator
-from quadsim.logs import FlightLog, event_from_record, load_log
-from quadsim.params import QuadrotorParameters
-from quadsim.state import CONTROL_SIZE, STATE_NAMES
+from quadsim.io.atomic import atomic_path, write_text_atomic
+from quadsim.io.paths import check_distinct
+from quadsim.io.scenario import (
+    DAMAGE_PRESETS,
+    DEFAULT_LIMITS,
+    Scenario,
+    ScenarioError,
+    _Source,
+    build_scenario,
+    load_scenario,
+)
+from quadsim.logs import FlightLog, load_log
+from quadsim.state import CONTROL_SIZE
 
 __all__ = [
     "DAMAGE_PRESETS",
     "DEMO_SCENARIOS",
+    "MAX_FRAMES",
     "ExitCode",
     "Scenario",
     "ScenarioError",
@@ -66,14 +59,6 @@ __all__ = [
     "load_scenario",
     "main",
 ]
-
-DAMAGE_PRESETS: dict[str, DamageProfile | None] = {
-    "none": None,
-    "lanzon_m1_loss": LANZON_M1_LOSS,
-    "lu_m1_50pct_loss": LU_M1_50PCT_LOSS,
-    "wear_degradation_m3": WEAR_DEGRADATION_M3,
-}
-"""Damage preset names accepted by ``--damage`` and a scenario file's ``damage`` key."""
 
 DEMO_SCENARIOS: tuple[str, ...] = (
     "hover",
@@ -85,20 +70,9 @@ DEMO_SCENARIOS: tuple[str, ...] = (
 
 PLOT_KINDS: tuple[str, ...] = ("overview", "states", "effectiveness", "trajectory", "rotors")
 
-_TOP_KEYS = (
-    "name",
-    "duration",
-    "dt",
-    "integrator",
-    "damage",
-    "airframe",
-    "initial_state",
-    "action",
-    "events",
-)
-_ACTION_KEYS = ("mode", "constant", "file")
-_PARAM_NAMES = tuple(f.name for f in fields(QuadrotorParameters))
-_ROTOR_LIMITS = ("omega_min", "omega_max")
+MAX_FRAMES = 20_000
+"""Most frames ``quadsim animate`` draws (``duration * fps / speed``)."""
+
 _DEFAULT_DURATION = 10.0  # s
 _DEFAULT_DT = 0.01  # s
 _DEMO_ALTITUDE = 10.0  # m: the demo starts 10 m up (z_e = -10)
@@ -123,411 +97,8 @@ class ExitCode(IntEnum):
     USAGE = 2
 
 
-class ScenarioError(ValueError):
-    """A scenario (file or options) that cannot be flown; the message names file, line, key.
-
-    Parameters
-    ----------
-    message : str
-        What is wrong, with the expected value and what came.
-    key : str
-        Dotted key (``"airframe.m"``, ``"events[1].rotor_id"``) or option (``"--dt"``).
-    source : str, optional
-        The scenario file.
-    line : int, optional
-        1-based line of ``key`` in ``source``.
-    """
-
-    def __init__(
-        self, message: str, key: str, source: str | None = None, line: int | None = None
-    ) -> None:
-        where = "" if source is None else (f"{source}:{line}: " if line else f"{source}: ")
-        super().__init__(f"{where}{key}: {message}")
-        self.key = key
-        self.source = source
-        self.line = line
-
-
 class _CommandFailedError(Exception):
     """A run that could not finish (exit code 1)."""
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """One flight to simulate: vehicle, start, timing, the command of every step, damage.
-
-    Parameters
-    ----------
-    name : str
-        Name of the flight (shown in plots and the log).
-    params : QuadrotorParameters
-        The vehicle.
-    omega_min, omega_max : float
-        Rotor speed bounds, rad/s.
-    initial_state : numpy.ndarray
-        (12,) start state (NED m, body m/s, ZYX rad, body rad/s).
-    dt : float
-        Step, s.
-    integrator : str
-        ``"rk4"`` or ``"euler"``.
-    action_space : str
-        ``"virtual"`` (``[T, tau]``, N and N*m) or ``"rotor"`` (``omega^2``, (rad/s)^2).
-    actions : numpy.ndarray
-        (n_steps, 4) the command of each step.
-    damage_profile : DamageProfile, optional
-        Damage events, or None.
-    """
-
-    name: str
-    params: QuadrotorParameters
-    omega_min: float
-    omega_max: float
-    initial_state: np.ndarray
-    dt: float
-    integrator: str
-    action_space: str
-    actions: np.ndarray
-    damage_profile: DamageProfile | None
-
-    @property
-    def n_steps(self) -> int:
-        """Number of steps."""
-        return int(self.actions.shape[0])
-
-
-# ---------------------------------------------------------------------- scenario files
-class _Source:
-    """Where scenario values came from, to name file, line and key in error messages."""
-
-    def __init__(self, path: str | None = None, lines: Mapping[tuple, int] | None = None):
-        self.path = path
-        self.lines = dict(lines or {})
-
-    def error(self, key: tuple, message: str) -> ScenarioError:
-        line = None
-        for n in range(len(key), 0, -1):
-            if key[:n] in self.lines:
-                line = self.lines[key[:n]]
-                break
-        return ScenarioError(message, _dotted(key), self.path, line)
-
-
-def _dotted(key: tuple) -> str:
-    text = ""
-    for part in key:
-        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
-    return text
-
-
-def _toml_lines(text: str) -> dict[tuple, int]:
-    """Key path -> 1-based line, for the tables and ``key = value`` lines of a TOML file."""
-    lines: dict[tuple, int] = {}
-    prefix: tuple = ()
-    counts: dict[tuple, int] = {}
-    for number, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
-        if line.startswith("[["):
-            table = tuple(p.strip() for p in line.strip("[] ").split("."))
-            counts[table] = counts.get(table, -1) + 1
-            prefix = (*table, counts[table])
-            lines[prefix] = number
-        elif line.startswith("["):
-            prefix = tuple(p.strip() for p in line.split("]")[0].strip("[ ").split("."))
-            lines[prefix] = number
-        elif "=" in line and not line.startswith("#"):
-            key = line.split("=", 1)[0].strip().strip("\"'")
-            lines[(*prefix, key)] = number
-    return lines
-
-
-def _yaml_lines(node: Any, prefix: tuple = ()) -> dict[tuple, int]:
-    """Key path -> 1-based line, walking a composed YAML node tree."""
-    import yaml
-
-    lines: dict[tuple, int] = {}
-    if isinstance(node, yaml.MappingNode):
-        for key_node, value_node in node.value:
-            path = (*prefix, key_node.value)
-            lines[path] = key_node.start_mark.line + 1
-            lines.update(_yaml_lines(value_node, path))
-    elif isinstance(node, yaml.SequenceNode):
-        for i, item in enumerate(node.value):
-            lines[(*prefix, i)] = item.start_mark.line + 1
-            lines.update(_yaml_lines(item, (*prefix, i)))
-    return lines
-
-
-def _read_toml(path: Path, text: str) -> tuple[Any, dict[tuple, int]]:
-    if sys.version_info >= (3, 11):
-        import tomllib
-    else:
-        tomllib = _optional("tomli", "TOML scenario files on Python 3.10 need tomli")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        # The message ends "(at line L, column C)".
-        found = re.search(r"at line (\d+)", str(exc))
-        line = int(found.group(1)) if found else None
-        raise ScenarioError(f"not valid TOML: {exc}", "syntax", str(path), line) from exc
-    return data, _toml_lines(text)
-
-
-def _read_yaml(path: Path, text: str) -> tuple[Any, dict[tuple, int]]:
-    yaml = _optional("yaml", "YAML scenario files need PyYAML")
-    try:
-        data = yaml.safe_load(text)
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = mark.line + 1 if mark is not None else None
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ScenarioError(f"not valid YAML: {problem}", "syntax", str(path), line) from exc
-    return data, _yaml_lines(node)
-
-
-def load_scenario(path: str | Path) -> tuple[dict[str, Any], _Source]:
-    """Read a TOML (``.toml``) or YAML (``.yaml``/``.yml``) scenario file, safely.
-
-    Parameters
-    ----------
-    path : str or Path
-        The file.
-
-    Returns
-    -------
-    data : dict
-        The file's top-level table.
-    source : object
-        Line numbers of its keys, for error messages (pass to :func:`build_scenario`).
-
-    Raises
-    ------
-    ScenarioError
-        If the file is missing, has another suffix, or is not valid TOML/YAML (the message
-        names the line).
-    ImportError
-        If the YAML (or, on Python 3.10, TOML) reader is not installed (names the extra).
-    """
-    file = Path(path)
-    suffix = file.suffix.lower()
-    readers = {".toml": _read_toml, ".yaml": _read_yaml, ".yml": _read_yaml}
-    if suffix not in readers:
-        raise ScenarioError(
-            f"expected a .toml, .yaml or .yml scenario file, got {str(file)!r}", "scenario"
-        )
-    try:
-        text = file.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"cannot read {str(file)!r} ({exc.strerror})", "scenario") from exc
-    data, lines = readers[suffix](file, text)
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        raise ScenarioError(
-            f"the file must hold a table of keys, got {type(data).__name__}", "scenario", str(file)
-        )
-    return data, _Source(str(file), lines)
-
-
-def _optional(module: str, what: str) -> Any:
-    try:
-        return __import__(module)
-    except ImportError as exc:
-        raise ImportError(f"{what}: install the 'cli' extra (pip install 'quadsim[cli]')") from exc
-
-
-def _check_keys(table: Any, allowed: Sequence[str], key: tuple, source: _Source) -> dict:
-    if not isinstance(table, Mapping):
-        raise source.error(key, f"must be a table, got {type(table).__name__} {table!r}")
-    for name in table:
-        if name not in allowed:
-            hint = difflib.get_close_matches(str(name), allowed, n=1)
-            maybe = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise source.error(
-                (*key, name), f"unknown key{maybe}; expected one of {', '.join(allowed)}"
-            )
-    return dict(table)
-
-
-def _number(value: Any, key: tuple, source: _Source, *, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise source.error(key, f"must be a number, got {type(value).__name__} {value!r}")
-    out = float(value)
-    if not math.isfinite(out) or (positive and out <= 0.0):
-        raise source.error(key, f"must be {'> 0' if positive else 'finite'}, got {out!r}")
-    return out
-
-
-def _read_commands(file: Path, key: tuple, source: _Source) -> np.ndarray:
-    """Rows of 4 commands from a CSV (an optional header row) or NPY file."""
-    suffix = file.suffix.lower()
-    try:
-        if suffix == ".npy":
-            rows = np.load(file, allow_pickle=False)
-        elif suffix == ".csv":
-            with file.open(encoding="utf-8") as handle:
-                first = handle.readline()
-            try:
-                [float(v) for v in first.split(",")]
-                header = 0
-            except ValueError:
-                header = 1
-            rows = np.loadtxt(file, delimiter=",", skiprows=header, ndmin=2, dtype=np.float64)
-        else:
-            raise source.error(key, f"expected a .csv or .npy command file, got {str(file)!r}")
-    except OSError as exc:
-        raise source.error(key, f"cannot read {str(file)!r} ({exc})") from exc
-    except ValueError as exc:
-        raise source.error(key, f"{str(file)!r} is not a table of numbers ({exc})") from exc
-    rows = np.asarray(rows, dtype=np.float64)
-    if rows.ndim != 2 or rows.shape[1] != CONTROL_SIZE or rows.shape[0] < 1:
-        raise source.error(
-            key, f"{str(file)!r} must hold rows of 4 commands (N, 4), got shape {rows.shape}"
-        )
-    if not np.isfinite(rows).all():
-        bad = int(np.argwhere(~np.isfinite(rows))[0][0])
-        raise source.error(key, f"{str(file)!r}: row {bad} has a non-finite entry")
-    return rows
-
-
-def build_scenario(
-    data: Mapping[str, Any], source: _Source | None = None, base: Path | None = None
-) -> Scenario:
-    """Validate scenario data (a file's table, options merged in) and build a :class:`Scenario`.
-
-    Parameters
-    ----------
-    data : mapping
-        Keys as in a scenario file (see :mod:`quadsim.cli`).
-    source : object, optional
-        From :func:`load_scenario`: file and line numbers for error messages.
-    base : Path, optional
-        Folder that a relative ``action.file`` is read from (default: the working folder).
-
-    Returns
-    -------
-    Scenario
-
-    Raises
-    ------
-    ScenarioError
-        On any bad key or value; the message names the key (and file and line).
-    """
-    source = source or _Source()
-    top = _check_keys(data, _TOP_KEYS, (), source)
-    name = str(top.get("name", "flight"))
-    dt = _number(top.get("dt", _DEFAULT_DT), ("dt",), source, positive=True)
-    integrator = top.get("integrator", Integrator.RK4.value)
-    methods = [m.value for m in Integrator]
-    if integrator not in methods:
-        raise source.error(("integrator",), f"must be one of {methods}, got {integrator!r}")
-
-    airframe = _check_keys(
-        top.get("airframe", {}), (*_PARAM_NAMES, *_ROTOR_LIMITS), ("airframe",), source
-    )
-    for key, value in airframe.items():
-        _number(value, ("airframe", key), source)
-        if key in _PARAM_NAMES:
-            try:
-                QuadrotorParameters(**{key: value})
-            except ValueError as exc:
-                if "thrust_min must be < thrust_max" not in str(exc):
-                    raise source.error(("airframe", key), str(exc)) from exc
-    limits = {k: airframe.pop(k) for k in _ROTOR_LIMITS if k in airframe}
-    try:
-        params = QuadrotorParameters(**airframe)
-    except (TypeError, ValueError) as exc:
-        raise source.error(("airframe",), str(exc)) from exc
-    omega_min = float(limits.get("omega_min", 0.0))
-    omega_max = float(limits.get("omega_max", 1000.0))
-    if not 0.0 <= omega_min < omega_max:
-        raise source.error(
-            ("airframe",),
-            f"need 0 <= omega_min < omega_max (rad/s), got omega_min={omega_min!r}, "
-            f"omega_max={omega_max!r}",
-        )
-
-    initial = _check_keys(top.get("initial_state", {}), STATE_NAMES, ("initial_state",), source)
-    x0 = np.zeros(len(STATE_NAMES))
-    for key, value in initial.items():
-        x0[STATE_NAMES.index(key)] = _number(value, ("initial_state", key), source)
-
-    action = _check_keys(top.get("action", {}), _ACTION_KEYS, ("action",), source)
-    mode = action.get("mode", ActionMode.VIRTUAL.value)
-    modes = [m.value for m in ActionMode]
-    if mode not in modes:
-        raise source.error(("action", "mode"), f"must be one of {modes}, got {mode!r}")
-    if "constant" in action and "file" in action:
-        raise source.error(("action",), "give either 'constant' or 'file', not both")
-    if "file" in action:
-        file = Path(str(action["file"]))
-        if not file.is_absolute() and base is not None:
-            file = base / file
-        rows = _read_commands(file, ("action", "file"), source)
-        if "duration" in top:
-            duration = _number(top["duration"], ("duration",), source, positive=True)
-            n_steps = max(1, round(duration / dt))
-            if n_steps > rows.shape[0]:
-                raise source.error(
-                    ("duration",),
-                    f"{duration!r} s is {n_steps} steps of dt={dt!r} s, but the command file "
-                    f"has {rows.shape[0]} rows; shorten the duration or leave it out",
-                )
-            rows = rows[:n_steps]
-    else:
-        duration = _number(
-            top.get("duration", _DEFAULT_DURATION), ("duration",), source, positive=True
-        )
-        n_steps = max(1, round(duration / dt))
-        command = _constant_command(action.get("constant", "hover"), mode, params, source)
-        rows = np.tile(command, (n_steps, 1))
-
-    preset = str(top.get("damage", "none")).lower()
-    if preset not in DAMAGE_PRESETS:
-        raise source.error(("damage",), f"must be one of {list(DAMAGE_PRESETS)}, got {preset!r}")
-    events = list(DAMAGE_PRESETS[preset] or ())
-    records = top.get("events", [])
-    if not isinstance(records, list):
-        raise source.error(("events",), f"must be a list of event tables, got {records!r}")
-    for i, record in enumerate(records):
-        try:
-            event = event_from_record(record, f"events[{i}]")
-            check_event_rotor(event, default_allocator(params).n_rotors, f"events[{i}]")
-        except (TypeError, ValueError) as exc:
-            message = str(exc).removeprefix(f"events[{i}]: ").removeprefix(f"events[{i}].")
-            field = message.split(" ", 1)[0]
-            key = ("events", i, field) if isinstance(record, Mapping) and field in record else ()
-            raise source.error(key or ("events", i), message) from exc
-        events.append(event)
-    try:
-        profile = DamageProfile(events) if events else None
-    except (TypeError, ValueError) as exc:
-        raise source.error(("events",), str(exc)) from exc
-    return Scenario(
-        name=name,
-        params=params,
-        omega_min=omega_min,
-        omega_max=omega_max,
-        initial_state=x0,
-        dt=dt,
-        integrator=integrator,
-        action_space=mode,
-        actions=rows,
-        damage_profile=profile,
-    )
-
-
-def _constant_command(
-    value: Any, mode: str, params: QuadrotorParameters, source: _Source
-) -> np.ndarray:
-    """Return the held command: ``"hover"`` (thrust m g or its rotor speeds) or 4 numbers."""
-    key = ("action", "constant")
-    if value == "hover":
-        hover = np.array([params.hover_thrust, 0.0, 0.0, 0.0])
-        return hover if mode == ActionMode.VIRTUAL.value else default_allocator(params).unmix(hover)
-    if isinstance(value, str) or not isinstance(value, Sequence) or len(value) != CONTROL_SIZE:
-        raise source.error(key, f'must be "hover" or a list of 4 numbers, got {value!r}')
-    return np.array([_number(v, (*key, i), source) for i, v in enumerate(value)])
 
 
 def fly(scenario: Scenario, *, progress: Callable[[int], Any] | None = None) -> FlightLog:
@@ -620,7 +191,8 @@ def _figure_module() -> Any:
 
 def _save_figure(figure: Any, path: Path, dpi: float) -> Path:
     try:
-        figure.savefig(path, dpi=dpi)
+        with atomic_path(path) as temporary:
+            figure.savefig(temporary, dpi=dpi, format=path.suffix.lstrip(".").lower())
     except OSError as exc:
         raise _CommandFailedError(f"cannot write {str(path)!r} ({exc.strerror or exc})") from exc
     return path
@@ -670,7 +242,11 @@ def _format_table(rows: list[dict[str, str]]) -> str:
 
 # ---------------------------------------------------------------------- commands
 def _merge_options(data: dict[str, Any], args: argparse.Namespace) -> dict[str, Any]:
-    """Lay the command-line options over the scenario file's values."""
+    """Lay the command-line options over the scenario file's values.
+
+    A table or list of the file that has the wrong type is left as it is, for the schema to
+    refuse with its line.
+    """
     merged = dict(data)
     for option in ("name", "duration", "dt", "integrator", "damage"):
         value = getattr(args, option)
@@ -678,39 +254,76 @@ def _merge_options(data: dict[str, Any], args: argparse.Namespace) -> dict[str, 
             merged[option] = value
     for option, table in (("param", "airframe"), ("init", "initial_state")):
         pairs = getattr(args, option) or []
-        if pairs:
-            merged[table] = {**merged.get(table, {}), **dict(pairs)}
-    action = dict(merged.get("action", {}))
-    if args.action_mode is not None:
-        action["mode"] = args.action_mode
-    if args.constant is not None:
-        action.pop("file", None)
-        action["constant"] = args.constant
-    if args.commands is not None:
-        action.pop("constant", None)
-        action["file"] = str(Path(args.commands).resolve())
-    if action:
-        merged["action"] = action
-    if args.event:
-        merged["events"] = [*merged.get("events", []), *args.event]
+        current = merged.get(table, {})
+        if pairs and isinstance(current, dict):
+            merged[table] = {**current, **dict(pairs)}
+    action = merged.get("action", {})
+    if isinstance(action, dict):
+        action = dict(action)
+        if args.action_mode is not None:
+            action["mode"] = args.action_mode
+        if args.constant is not None:
+            action.pop("file", None)
+            action["constant"] = args.constant
+        if args.commands is not None:
+            action.pop("constant", None)
+            action["file"] = str(Path(args.commands).resolve())
+        if action:
+            merged["action"] = action
+    events = merged.get("events", [])
+    if args.event and isinstance(events, list):
+        merged["events"] = [*events, *args.event]
     return merged
+
+
+def _log_target(path: Path) -> Path:
+    """Where :meth:`FlightLog.save` writes ``path`` (``.npz`` appended to another suffix)."""
+    return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
+
+
+def _refuse_overlaps(outputs: dict[str, Path], inputs: dict[str, Path]) -> None:
+    """Exit 2 if an output is an input or two outputs are one file; exit 1 if unwritable."""
+    try:
+        check_distinct(outputs, inputs)
+    except ValueError as exc:
+        raise ScenarioError(str(exc), next(iter(outputs))) from exc
+    for what, path in outputs.items():
+        if path.is_dir():
+            raise ScenarioError(f"{str(path)!r} is a folder, expected a file name", what)
+        folder = path.parent if str(path.parent) else Path(".")
+        if not folder.is_dir():
+            raise _CommandFailedError(f"cannot write {str(path)!r} (no folder {str(folder)!r})")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     data: dict[str, Any] = {}
     source = _Source()
     base = None
+    limits = dataclasses.replace(DEFAULT_LIMITS, max_steps=args.max_steps)
     if args.scenario is not None:
-        data, source = load_scenario(args.scenario)
+        data, source = load_scenario(args.scenario, limits)
         base = Path(args.scenario).resolve().parent
-    scenario = build_scenario(_merge_options(data, args), source, base)
+    merged = _merge_options(data, args)
+    scenario = build_scenario(merged, source, base, limits)
+    output = _log_target(Path(args.output or f"{scenario.name}.npz"))
+    outputs = {"-o/--output": output}
+    if args.csv:
+        outputs["--csv"] = Path(args.csv)
+    inputs = {}
+    if args.scenario is not None:
+        inputs["scenario file"] = Path(args.scenario)
+    action = merged.get("action")
+    command_file = action.get("file") if isinstance(action, dict) else None
+    if command_file is not None:
+        path = Path(command_file)
+        inputs["command file"] = path if path.is_absolute() or base is None else base / path
+    _refuse_overlaps(outputs, inputs)
     with _progress(scenario.n_steps, scenario.name, args.quiet) as progress:
         try:
             log = fly(scenario, progress=progress)
         except ValueError as exc:
             message = str(exc).removeprefix("initial_state: ")
             raise source.error(("initial_state",), message) from exc
-    output = Path(args.output or f"{scenario.name}.npz")
     try:
         written = log.save(output)
         csv_file = log.to_csv(args.csv) if args.csv else None
@@ -748,7 +361,7 @@ def _closed_loop_demo(args: argparse.Namespace, viz: Any, out: Path) -> int:
         f"{drop:.2f} m, final altitude {altitude[-1]:.2f} m, final yaw rate "
         f"{states[-1, 11]:.1f} rad/s, max tilt {tilt.max():.1f} deg"
     )
-    (out / "closed_loop.txt").write_text(summary + "\n", encoding="utf-8")
+    write_text_atomic(out / "closed_loop.txt", summary + "\n")
     _say(args, summary)
     if viz is not None:
         figure = viz._mpl.new_figure(7.0, 6.0, dpi=args.dpi)
@@ -780,6 +393,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _open_loop_demo(args: argparse.Namespace, viz: Any, out: Path) -> None:
     """Fly the spec's scenarios open loop (hover, the three presets): a log and figure each."""
     rows = []
+    limits = dataclasses.replace(DEFAULT_LIMITS, max_steps=args.max_steps)
     for name in DEMO_SCENARIOS:
         data = {
             "name": name,
@@ -788,7 +402,7 @@ def _open_loop_demo(args: argparse.Namespace, viz: Any, out: Path) -> None:
             "damage": "none" if name == "hover" else name,
             "initial_state": {"z_e": -_DEMO_ALTITUDE},
         }
-        scenario = build_scenario(data)
+        scenario = build_scenario(data, limits=limits)
         with _progress(scenario.n_steps, name, args.quiet) as progress:
             log = fly(scenario, progress=progress)
         log.save(out / f"{name}.npz")
@@ -796,10 +410,10 @@ def _open_loop_demo(args: argparse.Namespace, viz: Any, out: Path) -> None:
             _save_figure(viz.plot_overview(log), out / f"{name}.{args.format}", args.dpi)
         rows.append(_summary_row(log))
     table = _format_table(rows)
-    (out / "summary.txt").write_text(
+    write_text_atomic(
+        out / "summary.txt",
         "Open-loop flights (hover thrust held, no controller), "
         f"starting {_DEMO_ALTITUDE:g} m up.\n\n{table}\n",
-        encoding="utf-8",
     )
     _say(
         args, f"Open-loop flights (hover thrust held, no controller), from {_DEMO_ALTITUDE:g} m up:"
@@ -820,9 +434,22 @@ def _markdown_table(rows: list[dict[str, str]]) -> str:
     return "\n".join(lines)
 
 
+_MAX_RECORD_BYTES = 16 * 1024 * 1024
+
+
 def _record_table(path: Path, command: str, table: str) -> None:
     try:
-        text = path.read_text(encoding="utf-8") if path.exists() else ""
+        if path.exists():
+            if not path.is_file() or path.stat().st_size > _MAX_RECORD_BYTES:
+                raise ScenarioError(
+                    f"{str(path)!r} must be a markdown file of at most {_MAX_RECORD_BYTES} bytes",
+                    "--record",
+                )
+            text = path.read_text(encoding="utf-8")
+        else:
+            text = ""
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{str(path)!r} is not UTF-8 text", "--record") from exc
     except OSError as exc:
         raise _CommandFailedError(f"cannot read {str(path)!r} ({exc.strerror})") from exc
     block = f"{_TABLE_START}\nMade by `{command}`:\n\n{table}\n{_TABLE_END}"
@@ -832,7 +459,7 @@ def _record_table(path: Path, command: str, table: str) -> None:
     else:
         text = f"{text.rstrip()}\n\n{block}\n" if text else f"{block}\n"
     try:
-        path.write_text(text, encoding="utf-8")
+        write_text_atomic(path, text)
     except OSError as exc:
         raise _CommandFailedError(f"cannot write {str(path)!r} ({exc.strerror})") from exc
 
@@ -847,6 +474,12 @@ def _cmd_benchmark_ftc(args: argparse.Namespace) -> int:
             raise ScenarioError(
                 f"unknown controller {name!r}, expected one of {known}", "--controllers"
             )
+    if args.record:
+        outputs = {"table": Path(args.out) / "table.md", "--record": Path(args.record)}
+        try:
+            check_distinct(outputs, {})
+        except ValueError as exc:
+            raise ScenarioError(str(exc), "--record") from exc
     viz = None if args.no_figures else _figure_module()
     out = _output_dir(Path(args.out))
     errors: dict[str, list[tuple[str, Any]]] = {}
@@ -875,7 +508,10 @@ def _cmd_benchmark_ftc(args: argparse.Namespace) -> int:
             axes.set_title(f"{scenario} (vehicle 0)")
             axes.legend()
             _save_figure(figure, out / f"{scenario}.png", args.dpi)
-    (out / "table.md").write_text(table + "\n", encoding="utf-8")
+    try:
+        write_text_atomic(out / "table.md", table + "\n")
+    except OSError as exc:
+        raise _CommandFailedError(f"cannot write {str(out / 'table.md')!r} ({exc})") from exc
     if args.record:
         command = "quadsim benchmark-ftc" + (" --quick" if args.quick else "")
         if args.controllers:
@@ -899,8 +535,13 @@ def _cmd_plot(args: argparse.Namespace) -> int:
         "rotors": viz.plot_rotor_commands,
     }
     kinds = PLOT_KINDS if args.kind == "all" else (args.kind,)
+    targets = {kind: out / f"{stem}_{kind}.{args.format}" for kind in kinds}
+    try:
+        check_distinct(targets, {"log": Path(args.log)})
+    except ValueError as exc:
+        raise ScenarioError(str(exc), "--out") from exc
     for kind in kinds:
-        path = _save_figure(makers[kind](log), out / f"{stem}_{kind}.{args.format}", args.dpi)
+        path = _save_figure(makers[kind](log), targets[kind], args.dpi)
         _say(args, str(path))
     return ExitCode.OK
 
@@ -911,6 +552,17 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     output = Path(args.output) if args.output else Path(args.log).with_suffix(".gif")
     if output.suffix.lower() not in viz.animation.ANIMATION_FORMATS:
         raise ScenarioError(f"must end in .gif or .mp4, got {str(output)!r}", "--output")
+    try:
+        check_distinct({"--output": output}, {"log": Path(args.log)})
+    except ValueError as exc:
+        raise ScenarioError(str(exc), "--output") from exc
+    frames = math.floor(log.duration * args.fps / args.speed + 1e-9) + 1
+    if frames > MAX_FRAMES:
+        raise ScenarioError(
+            f"{log.duration:g} s at --fps {args.fps:g} and --speed {args.speed:g} is {frames} "
+            f"frames, more than {MAX_FRAMES}; lower --fps or raise --speed",
+            "--fps",
+        )
     n_frames = len(viz.animation.frame_indices(log, args.fps, args.speed))
     with _progress(n_frames, "frames", args.quiet) as progress:
         step = None if progress is None else (lambda _i, _n: progress(1))
@@ -991,6 +643,26 @@ def _positive(text: str) -> float:
     return value
 
 
+def _bounded(low: float, high: float) -> Callable[[str], float]:
+    """Return an argparse type that accepts a number in ``[low, high]``."""
+
+    def convert(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not (math.isfinite(value) and low <= value <= high):
+            raise argparse.ArgumentTypeError(
+                f"expected a number in [{low:g}, {high:g}], got {text!r}"
+            )
+        return value
+
+    return convert
+
+
+_DPI = _bounded(10.0, 1200.0)
+
+
 def _count(text: str) -> int:
     try:
         value = int(text)
@@ -1045,13 +717,19 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument(
         "--format", default="png", choices=("png", "svg", "pdf"), help="figure format (default png)"
     )
-    demo.add_argument("--dpi", type=_positive, default=100.0, help="figure resolution")
+    demo.add_argument("--dpi", type=_DPI, default=100.0, help="figure resolution (10 to 1200)")
     demo.add_argument("--no-figures", action="store_true", help="write logs and table only")
     demo.add_argument(
         "--open-loop-only",
         action="store_true",
         help="skip the closed-loop flight (hover, loss of M1, recovery by the fault-tolerant "
         "controller, a figure) that follows the open-loop ones",
+    )
+    demo.add_argument(
+        "--max-steps",
+        type=_count,
+        default=DEFAULT_LIMITS.max_steps,
+        help=f"refuse flights of more steps (default {DEFAULT_LIMITS.max_steps})",
     )
     demo.set_defaults(run=_cmd_demo)
 
@@ -1112,6 +790,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="damage event, e.g. loss:trigger_time=5,rotor_id=0 or "
         "decay:trigger_time=2,rotor_id=2,tau=8,mu_floor=0.3 (repeatable)",
     )
+    sim.add_argument(
+        "--max-steps",
+        type=_count,
+        default=DEFAULT_LIMITS.max_steps,
+        help=f"refuse flights of more steps (default {DEFAULT_LIMITS.max_steps})",
+    )
     sim.set_defaults(run=_cmd_simulate)
 
     plot = commands.add_parser(
@@ -1127,7 +811,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--kind", default="all", choices=("all", *PLOT_KINDS), help="which figure (default all)"
     )
     plot.add_argument("--format", default="png", choices=("png", "svg", "pdf"))
-    plot.add_argument("--dpi", type=_positive, default=100.0, help="figure resolution")
+    plot.add_argument("--dpi", type=_DPI, default=100.0, help="figure resolution (10 to 1200)")
     plot.set_defaults(run=_cmd_plot)
 
     anim = commands.add_parser(
@@ -1139,9 +823,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     anim.add_argument("log", help="flight log (.npz)")
     anim.add_argument("-o", "--output", help="movie file, .gif or .mp4 (default LOG.gif)")
-    anim.add_argument("--fps", type=_positive, default=20.0, help="frames per second")
-    anim.add_argument("--speed", type=_positive, default=1.0, help="playback speed (1 = real time)")
-    anim.add_argument("--dpi", type=_positive, default=80.0, help="frame resolution")
+    anim.add_argument(
+        "--fps", type=_bounded(0.1, 120.0), default=20.0, help="frames per second (0.1 to 120)"
+    )
+    anim.add_argument(
+        "--speed",
+        type=_bounded(0.01, 1000.0),
+        default=1.0,
+        help="playback speed (1 = real time; 0.01 to 1000)",
+    )
+    anim.add_argument(
+        "--dpi", type=_bounded(10.0, 600.0), default=80.0, help="frame resolution (10 to 600)"
+    )
     anim.set_defaults(run=_cmd_animate)
 
     bench = commands.add_parser(
@@ -1158,7 +851,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--out", default="out/ftc-benchmark", help="folder for table and figures")
     bench.add_argument("--record", metavar="FILE", help="markdown file to record the table in")
-    bench.add_argument("--dpi", type=_positive, default=100.0, help="figure resolution")
+    bench.add_argument("--dpi", type=_DPI, default=100.0, help="figure resolution (10 to 1200)")
     bench.add_argument("--no-figures", action="store_true", help="table only")
     bench.add_argument(
         "--jobs",

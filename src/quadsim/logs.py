@@ -49,7 +49,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from quadsim._validation import check_choice
+from quadsim._validation import check_choice, check_nonnegative, check_positive
 from quadsim.allocation import XConfigAllocator
 from quadsim.damage.events import (
     DamageEvent,
@@ -57,19 +57,23 @@ from quadsim.damage.events import (
     RotorDamageEvent,
     RotorLossEvent,
 )
-from quadsim.damage.profile import DamageProfile
+from quadsim.damage.profile import DamageProfile, check_event_rotor
 from quadsim.envs.quadrotor import ActionMode, NonlinearQuadrotorEnv, TerminationReason
 from quadsim.integrators import Integrator
+from quadsim.io.archive import ArchiveError, read_npz
+from quadsim.io.atomic import atomic_path
 from quadsim.params import QuadrotorParameters
 from quadsim.state import CONTROL_NAMES, CONTROL_SIZE, STATE_NAMES, STATE_SIZE
 
 __all__ = [
+    "DEFAULT_MAX_LOG_BYTES",
     "EVENT_KINDS",
     "LOG_FORMAT",
     "LOG_FORMAT_VERSION",
     "STATE_UNITS",
     "FiredEvent",
     "FlightLog",
+    "InvalidLogError",
     "event_from_record",
     "event_to_record",
     "load_log",
@@ -469,7 +473,8 @@ class FlightLog:
         Returns
         -------
         Path
-            The file written.
+            The file written (to a temporary beside it, then renamed: an interrupted save
+            leaves the file that was there before intact).
         """
         target = Path(path)
         if target.suffix != ".npz":
@@ -488,7 +493,8 @@ class FlightLog:
         }
         text = json.dumps(metadata, allow_nan=False, sort_keys=True)
         arrays = {name: getattr(self, name) for name in _ARRAYS}
-        np.savez_compressed(target, metadata=np.array(text), **arrays)
+        with atomic_path(target) as temporary:
+            np.savez_compressed(temporary, metadata=np.array(text), **arrays)
         return target
 
     def column_names(self, *, units: bool = False) -> list[str]:
@@ -529,10 +535,13 @@ class FlightLog:
         Returns
         -------
         Path
-            The file written.
+            The file written (through a temporary beside it, then renamed).
         """
         target = Path(path)
-        with target.open("w", newline="", encoding="utf-8") as handle:
+        with (
+            atomic_path(target) as temporary,
+            temporary.open("w", newline="", encoding="utf-8") as handle,
+        ):
             writer = csv.writer(handle)
             writer.writerow(self.column_names(units=True))
             for row in self.table():
@@ -565,13 +574,42 @@ class FlightLog:
         return frame
 
 
-def load_log(path: str | Path) -> FlightLog:
-    """Read a flight log written by :meth:`FlightLog.save`.
+DEFAULT_MAX_LOG_BYTES = 128 * 1024 * 1024
+"""Most bytes the arrays of a log may hold, read from the headers before any data
+(:func:`load_log`'s ``max_bytes``; about half a million steps of a quadrotor)."""
+
+MAX_METADATA_CHARS = 1_000_000
+"""Longest metadata JSON text, characters."""
+
+MAX_NAME_CHARS = 256
+"""Longest flight name, label or version string in a log's metadata, characters."""
+
+MAX_LOG_EVENTS = 10_000
+"""Most fired events or damage-profile records a log may list."""
+
+_ARRAY_NDIM = {"times": 1, "states": 2, "actions": 2, "controls": 2, "rotor_commands": 2, "mu": 2}
+
+
+class InvalidLogError(ValueError):
+    """A file that is not a readable quadsim flight log; the one-line message says why."""
+
+
+def load_log(path: str | Path, *, max_bytes: int = DEFAULT_MAX_LOG_BYTES) -> FlightLog:
+    """Read a flight log written by :meth:`FlightLog.save`, checking everything in it.
+
+    The archive's directory and each array's header are checked (dtype float64, number of
+    axes, total size at most ``max_bytes``) before any array is read; then the arrays
+    (shapes that fit together, finite entries, times strictly increasing, ``mu`` in [0, 1])
+    and the metadata (format and version, ``dt > 0``, known integrator, action space and
+    termination reason, parameters and allocator that build, event records, bounded string
+    lengths). Nothing is unpickled. See docs/cli.md, "Flight logs are checked on load".
 
     Parameters
     ----------
     path : str or Path
         The ``.npz`` file.
+    max_bytes : int
+        Most bytes the arrays may hold together (default :data:`DEFAULT_MAX_LOG_BYTES`).
 
     Returns
     -------
@@ -582,48 +620,165 @@ def load_log(path: str | Path) -> FlightLog:
     ------
     FileNotFoundError
         If there is no such file.
-    ValueError
-        If the file is not a quadsim flight log, or of a newer format version.
+    InvalidLogError
+        (a ValueError) If the file is not a valid quadsim flight log, or of a newer format
+        version; the message names the file and what is wrong.
     """
     source = Path(path)
+    entries = {"metadata": ("U", 0), **{name: ("f", ndim) for name, ndim in _ARRAY_NDIM.items()}}
     try:
-        archive = np.load(source, allow_pickle=False)
+        arrays = read_npz(source, entries, max_bytes)
     except FileNotFoundError:
         raise
-    except (OSError, ValueError, EOFError) as exc:
-        raise ValueError(f"{source}: not a quadsim flight log (unreadable as .npz: {exc})") from exc
-    if not isinstance(archive, np.lib.npyio.NpzFile):
-        raise ValueError(f"{source}: not a quadsim flight log (a .npy array, not an .npz)")
-    with archive:
-        missing = [name for name in ("metadata", *_ARRAYS) if name not in archive.files]
-        if missing:
-            raise ValueError(f"{source}: not a quadsim flight log (missing entries {missing})")
-        try:
-            metadata = json.loads(str(archive["metadata"]))
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{source}: metadata is not valid JSON ({exc})") from exc
-        if not isinstance(metadata, dict) or metadata.get("format") != LOG_FORMAT:
-            raise ValueError(
-                f"{source}: not a quadsim flight log (metadata format is not {LOG_FORMAT!r})"
+    except ArchiveError as exc:
+        raise InvalidLogError(f"not a quadsim flight log ({exc})") from exc
+    text = arrays.pop("metadata")
+    if text.dtype.itemsize // 4 > MAX_METADATA_CHARS:
+        raise InvalidLogError(f"{source}: metadata longer than {MAX_METADATA_CHARS} characters")
+    metadata = _parse_metadata(str(text[()]), source)
+    for name in _ARRAYS:
+        if arrays[name].dtype.itemsize != 8:
+            raise InvalidLogError(
+                f"{source}: {name} has dtype {arrays[name].dtype.str!r}, expected float64"
             )
-        version = metadata.get("format_version")
-        if not isinstance(version, int) or version > LOG_FORMAT_VERSION:
-            raise ValueError(
-                f"{source}: format_version {version!r} is not readable by quadsim "
-                f"{_version()} (reads up to {LOG_FORMAT_VERSION}); upgrade quadsim"
-            )
-        arrays = {name: archive[name] for name in _ARRAYS}
-    records = metadata.pop("events", [])
-    events = tuple(
-        FiredEvent(
-            r["time"], r["rotor_id"], r["label"], event_from_record(r["event"], f"events[{i}]")
-        )
-        for i, r in enumerate(records)
-    )
+    events = _check_metadata(metadata, source)
     try:
-        return FlightLog(**arrays, events=events, metadata=metadata)
-    except ValueError as exc:
-        raise ValueError(f"{source}: {exc}") from exc
+        log = FlightLog(**arrays, events=events, metadata=metadata)
+    except (TypeError, ValueError) as exc:
+        raise InvalidLogError(f"{source}: {exc}") from exc
+    _check_arrays(log, source)
+    return log
+
+
+def _reject_constant(name: str) -> None:
+    raise ValueError(f"{name} is not allowed")
+
+
+def _parse_metadata(text: str, source: Path) -> dict[str, Any]:
+    try:
+        metadata = json.loads(text, parse_constant=_reject_constant)
+    except (ValueError, RecursionError) as exc:
+        raise InvalidLogError(f"{source}: metadata is not valid JSON ({exc})") from exc
+    if not isinstance(metadata, dict) or metadata.get("format") != LOG_FORMAT:
+        raise InvalidLogError(
+            f"{source}: not a quadsim flight log (metadata format is not {LOG_FORMAT!r})"
+        )
+    version = metadata.get("format_version")
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise InvalidLogError(
+            f"{source}: metadata format_version must be an integer >= 1, got {_short(version)}"
+        )
+    if version > LOG_FORMAT_VERSION:
+        raise InvalidLogError(
+            f"{source}: format_version {version!r} is not readable by quadsim "
+            f"{_version()} (reads up to {LOG_FORMAT_VERSION}); upgrade quadsim"
+        )
+    return metadata
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _check_string(value: Any, key: str, source: Path, *, optional: bool = False) -> None:
+    if optional and value is None:
+        return
+    if not isinstance(value, str) or len(value) > MAX_NAME_CHARS:
+        raise InvalidLogError(
+            f"{source}: metadata {key} must be a string of at most {MAX_NAME_CHARS} characters, "
+            f"got {type(value).__name__} {_short(value)}"
+        )
+
+
+def _check_metadata(metadata: dict[str, Any], source: Path) -> tuple[FiredEvent, ...]:
+    """Check the metadata's keys and values (see :func:`load_log`); return the fired events."""
+
+    def fail(message: str) -> InvalidLogError:
+        return InvalidLogError(f"{source}: metadata {message}")
+
+    for key in ("dt", "integrator", "action_space", "params", "allocator"):
+        if key not in metadata:
+            raise fail(f"misses the key {key!r}")
+    for key in ("name", "quadsim_version"):
+        if key in metadata:
+            _check_string(metadata[key], key, source)
+    try:
+        check_positive(metadata["dt"], "dt")
+        check_choice(metadata["integrator"], "integrator", [m.value for m in Integrator])
+        check_choice(metadata["action_space"], "action_space", [m.value for m in ActionMode])
+        if metadata.get("termination") is not None:
+            check_choice(
+                metadata["termination"], "termination", [r.value for r in TerminationReason]
+            )
+        if "omega_min" in metadata:
+            check_nonnegative(metadata["omega_min"], "omega_min")
+        if "omega_max" in metadata:
+            check_positive(metadata["omega_max"], "omega_max")
+    except (TypeError, ValueError) as exc:
+        raise fail(str(exc)) from exc
+    bounds = (metadata.get("omega_min", 0.0), metadata.get("omega_max", math.inf))
+    if not bounds[0] < bounds[1]:
+        raise fail(f"omega_min must be < omega_max, got {bounds[0]!r} and {bounds[1]!r}")
+    for key in ("params", "allocator", "extra"):
+        if key in metadata and not isinstance(metadata[key], dict):
+            raise fail(f"{key} must be a table, got {type(metadata[key]).__name__}")
+    try:
+        QuadrotorParameters(**metadata["params"])
+    except (TypeError, ValueError) as exc:
+        raise fail(f"params: {exc}") from exc
+    try:
+        n_rotors = _allocator_from_record(metadata["allocator"]).n_rotors
+    except (TypeError, ValueError, KeyError, IndexError, AttributeError) as exc:
+        raise fail(f"allocator: {type(exc).__name__}: {exc}") from exc
+    records = metadata.get("damage_profile")
+    if records is not None:
+        if not isinstance(records, list) or len(records) > MAX_LOG_EVENTS:
+            raise fail(f"damage_profile must be null or a list of at most {MAX_LOG_EVENTS} records")
+        try:
+            profile = [event_from_record(r, f"damage_profile[{i}]") for i, r in enumerate(records)]
+            DamageProfile(profile, n_rotors=n_rotors)
+        except (TypeError, ValueError) as exc:
+            raise fail(str(exc)) from exc
+        for i, event in enumerate(profile):
+            _check_string(event.label, f"damage_profile[{i}].label", source, optional=True)
+    fired = metadata.pop("events", [])
+    if not isinstance(fired, list) or len(fired) > MAX_LOG_EVENTS:
+        raise fail(f"events must be a list of at most {MAX_LOG_EVENTS} records")
+    events = []
+    for i, record in enumerate(fired):
+        if not isinstance(record, dict) or set(record) != {"time", "rotor_id", "label", "event"}:
+            raise fail(f"events[{i}] must be a table of time, rotor_id, label, event")
+        _check_string(record["label"], f"events[{i}].label", source, optional=True)
+        try:
+            time = check_nonnegative(record["time"], f"events[{i}].time")
+            event = event_from_record(record["event"], f"events[{i}].event")
+            check_event_rotor(event, n_rotors, f"events[{i}].event")
+        except (TypeError, ValueError) as exc:
+            raise fail(str(exc)) from exc
+        if record["rotor_id"] != event.rotor_id or isinstance(record["rotor_id"], bool):
+            raise fail(f"events[{i}].rotor_id must equal its event's rotor_id")
+        events.append(FiredEvent(time, event.rotor_id, record["label"], event))
+    return tuple(events)
+
+
+def _check_arrays(log: FlightLog, source: Path) -> None:
+    """Finite entries, strictly increasing times, mu in [0, 1], rotors as the allocator's."""
+    for name in _ARRAYS:
+        values = getattr(log, name)
+        if not np.isfinite(values).all():
+            row = int(np.argwhere(~np.isfinite(values))[0][0])
+            raise InvalidLogError(f"{source}: {name} has a non-finite entry in row {row}")
+    times = log.times
+    if times.size > 1 and not (np.diff(times) > 0.0).all():
+        row = int(np.argwhere(~(np.diff(times) > 0.0))[0][0]) + 1
+        raise InvalidLogError(f"{source}: times must increase strictly, not at row {row}")
+    if ((log.mu < 0.0) | (log.mu > 1.0)).any():
+        row = int(np.argwhere((log.mu < 0.0) | (log.mu > 1.0))[0][0])
+        raise InvalidLogError(f"{source}: mu must be in [0, 1], not in row {row}")
+    n_rotors = _allocator_from_record(log.metadata["allocator"]).n_rotors
+    if n_rotors != log.n_rotors:
+        raise InvalidLogError(f"{source}: mu has {log.n_rotors} rotors, the allocator {n_rotors}")
 
 
 def _allocator_record(allocator: Any) -> dict[str, Any]:

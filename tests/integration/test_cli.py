@@ -170,7 +170,7 @@ def test_yaml_is_loaded_safely(in_tmp, capsys):
         (["simulate", "--init", "theta=1.5707963267948966"], "gimbal lock"),
         (["simulate", "--duration", "5", "--commands", "c.csv"], "the command file has 3 rows"),
         (["simulate", "--commands", "bad.csv"], "must hold rows of 4 commands"),
-        (["simulate", "--event", "loss:trigger_time=1"], "missing key(s) ['rotor_id']"),
+        (["simulate", "--event", "loss:trigger_time=1"], "events[0]: missing key 'rotor_id'"),
         (["plot", "none.npz"], "LOG: no such file 'none.npz'"),
         (["plot", "c.csv"], "not a quadsim flight log"),
         (["animate", "none.npz"], "no such file"),

@@ -10,6 +10,7 @@ import numpy as np
 
 from quadsim._validation import check_positive
 from quadsim.dynamics.euler6dof import rotation_body_to_earth
+from quadsim.io.atomic import atomic_path
 from quadsim.logs import FlightLog
 from quadsim.viz._mpl import ned_to_display, new_figure
 from quadsim.viz.plots import _check_log, _effectiveness_axes, _time_axis
@@ -189,5 +190,6 @@ def animate_flight(
         figure, update, frames=len(indices), interval=1000.0 / float(fps), blit=False
     )
     writer = animation.writers[writer_name](fps=float(fps))
-    movie.save(str(target), writer=writer, dpi=resolution, progress_callback=progress)
+    with atomic_path(target) as temporary:  # an interrupted write keeps the old movie
+        movie.save(str(temporary), writer=writer, dpi=resolution, progress_callback=progress)
     return target

@@ -1,0 +1,22 @@
+"""Reading and writing files without trusting them.
+
+- :mod:`quadsim.io.scenario`: scenario files (TOML, YAML) through limits, one schema, physics.
+- :mod:`quadsim.io.archive`: ``.npz`` archives read with sizes checked from their headers.
+- :mod:`quadsim.io.atomic`: every file written to a temporary beside it, then renamed.
+- :mod:`quadsim.io.paths`: names that stay names; outputs that never overwrite inputs.
+
+Flight logs themselves are :mod:`quadsim.logs`. See docs/cli.md.
+"""
+
+from quadsim.io.archive import ArchiveError, read_npz
+from quadsim.io.atomic import atomic_path, write_text_atomic
+from quadsim.io.paths import check_distinct, check_file_name
+
+__all__ = [
+    "ArchiveError",
+    "atomic_path",
+    "check_distinct",
+    "check_file_name",
+    "read_npz",
+    "write_text_atomic",
+]
