@@ -111,12 +111,16 @@ def quat_step_into(states, controls, k, u, dt, p, method, work):
 
 @njit(cache=True, nogil=True)
 def _finish(out):
-    """Status of a step's result ``out`` (13,), renormalising its quaternion when finite."""
+    """Status of a step's result ``out`` (13,), renormalising its quaternion when finite.
+
+    A quaternion whose norm is zero or overflows (finite entries, infinite sum of squares) is a
+    non-finite step too: dividing by it would give a zero quaternion.
+    """
     for i in range(_N_STATE):
         if not np.isfinite(out[i]):
             return STATUS_NON_FINITE
     norm = normalize_quaternion_into(out)
-    if not norm > 0.0:
+    if not (norm > 0.0 and norm < np.inf):
         return STATUS_NON_FINITE
     return STATUS_OK
 

@@ -14,9 +14,11 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "REAL_KINDS",
     "as_finite_array",
     "as_finite_vector",
     "as_real_array",
+    "as_real_input",
     "check_choice",
     "check_finite_real",
     "check_index",
@@ -105,6 +107,40 @@ def check_unit_interval(value: Any, name: str) -> float:
     return out
 
 
+REAL_KINDS = "fiu"
+"""dtype kinds accepted as real numbers: floats, signed and unsigned integers. Complex (the
+imaginary part would be lost), bool, object, string, datetime and void arrays are refused,
+never coerced."""
+
+
+def _float64(value: Any, name: str, expected: str, *, copy: bool) -> np.ndarray:
+    """Return ``value`` as float64 if its dtype is real (:data:`REAL_KINDS`), else raise."""
+    if isinstance(value, np.ndarray):
+        arr = value
+    else:
+        try:
+            arr = np.asarray(value)
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise TypeError(f"{name} must be {expected}, got {_describe(value)}") from exc
+    if arr.dtype.kind not in REAL_KINDS:
+        raise TypeError(
+            f"{name} must be {expected} (float or int), got dtype {arr.dtype.name} "
+            f"{_describe(value)}"
+        )
+    return np.array(arr, dtype=np.float64) if copy else arr.astype(np.float64, copy=False)
+
+
+def as_real_input(value: Any, name: str) -> np.ndarray:
+    """Return ``value`` as a float64 array of any shape, refusing non-real dtypes.
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not real numbers (complex, bool, object and string arrays refused).
+    """
+    return _float64(value, name, "real numbers", copy=False)
+
+
 def as_real_array(value: Any, name: str, trailing: int) -> np.ndarray:
     """Return ``value`` as a float64 array of shape ``(..., trailing)`` (entries not checked).
 
@@ -113,14 +149,10 @@ def as_real_array(value: Any, name: str, trailing: int) -> np.ndarray:
     ValueError
         If the last axis is not of length ``trailing``.
     TypeError
-        If ``value`` cannot be read as a real array.
+        If ``value`` cannot be read as a real array (complex, bool, object and string arrays
+        are refused, not coerced).
     """
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(
-            f"{name} must be a real array of shape (..., {trailing}), got {_describe(value)}"
-        ) from exc
+    arr = _float64(value, name, f"a real array of shape (..., {trailing})", copy=False)
     if arr.ndim == 0 or arr.shape[-1] != trailing:
         raise ValueError(f"{name} must have shape (..., {trailing}), got shape {arr.shape}")
     return arr
@@ -153,12 +185,10 @@ def as_finite_vector(value: Any, name: str, size: int) -> np.ndarray:
     ValueError
         If the element count is not ``size`` or an entry is NaN or infinite.
     TypeError
-        If ``value`` cannot be read as real numbers.
+        If ``value`` cannot be read as real numbers (complex, bool, object and string
+        arrays are refused, not coerced).
     """
-    try:
-        arr = np.array(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be {size} real numbers, got {_describe(value)}") from exc
+    arr = _float64(value, name, f"{size} real numbers", copy=True).reshape(-1)
     if arr.size != size:
         raise ValueError(
             f"{name} must have {size} elements, got {arr.size} (value {_describe(value)})"

@@ -15,7 +15,13 @@ from typing import Any
 import numpy as np
 
 from quadsim import _kernels
-from quadsim._validation import as_finite_vector, check_choice, check_finite_real, check_positive
+from quadsim._validation import (
+    as_finite_vector,
+    as_real_input,
+    check_choice,
+    check_finite_real,
+    check_positive,
+)
 from quadsim.airframes import resolve_params
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
 from quadsim.errors import GimbalLockError, NonFiniteStateError
@@ -82,6 +88,24 @@ class SteppedModel(ModelBase):
         states[: self._k + 1] = self._states[: self._k + 1]
         controls[: self._k] = self._controls[: self._k]
         self._states, self._controls = states, controls
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle the rows of history used so far, not the spare capacity of the buffers."""
+        state = self.__dict__.copy()
+        state["_states"] = self._states[: self._k + 1].copy()
+        state["_controls"] = self._controls[: self._k].copy()
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Rebuild buffers of at least the initial capacity around the pickled rows."""
+        rows, controls = state["_states"], state["_controls"]
+        capacity = max(_INITIAL_CAPACITY, controls.shape[0])
+        states = np.empty((capacity + 1, rows.shape[1]))
+        states[: rows.shape[0]] = rows
+        full_controls = np.empty((capacity, CONTROL_SIZE))
+        full_controls[: controls.shape[0]] = controls
+        state["_states"], state["_controls"] = states, full_controls
+        self.__dict__.update(state)
 
     def restart(self) -> None:
         """Return to ``x0`` at ``t0`` and clear the history (buffers are reused)."""
@@ -273,7 +297,7 @@ class NonlinearQuadrotor(SteppedModel):
             If the step would end at the Euler singularity or with a non-finite state (the
             step is not taken).
         """
-        u_arr = np.asarray(u, dtype=np.float64)
+        u_arr = u if isinstance(u, np.ndarray) and u.dtype == np.float64 else as_real_input(u, "u")
         if u_arr.size != CONTROL_SIZE:
             raise ValueError(
                 f"u must have {CONTROL_SIZE} elements [T, tau_x, tau_y, tau_z], "

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from enum import Enum
 from typing import Any, ClassVar
 
@@ -192,8 +192,12 @@ class NonlinearQuadrotorEnv(gym.Env):
     damage_profile : DamageProfile, optional
         Events replayed every episode.
     damage_event_callback : callable, optional
-        ``f(event, state)`` called once per fired event, after it is applied, with a read-only
-        :class:`~quadsim.damage.RotorDamageState` snapshot.
+        ``f(event, state)`` called once per fired event with a read-only
+        :class:`~quadsim.damage.RotorDamageState` snapshot taken when the event was applied.
+        The calls come after the step is complete (state, time and logs advanced), in firing
+        order; an exception from one propagates out of :meth:`step` with the step taken, as
+        in a run without callback, and the later calls of that step are skipped (see
+        docs/environments.md).
     omega_min, omega_max : float
         Rotor speed bounds, rad/s (``0 <= omega_min < omega_max``). ``omega_max=None``: the
         ``airframe`` preset's, else 1000.
@@ -321,7 +325,11 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._omega_bounds = (w_min, w_max)
         self._profile = damage_profile
         self._reward_fn = reward_fn
-        self._path = RotorPath(self._n_rotors, damage_event_callback)
+        self._damage_callback = damage_event_callback
+        self._fired_pending: list[tuple[DamageEvent, RotorDamageState]] = []
+        self._path = RotorPath(
+            self._n_rotors, None if damage_event_callback is None else self._defer_callback
+        )
         self._aero = active_aero(aero)
         if quaternion and self._aero is not None:
             raise ValueError(
@@ -464,8 +472,19 @@ class NonlinearQuadrotorEnv(gym.Env):
         Raises
         ------
         ValueError, TypeError
-            On unknown option keys or bad values (the env is left as it was).
+            On a bad seed (not None or an int >= 0; bools refused), unknown option keys or bad
+            values; everything is checked before anything changes (the env is left as it was).
         """
+        if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+                raise TypeError(
+                    f"seed must be None or an int >= 0, got {type(seed).__name__} {seed!r:.60}"
+                )
+            if seed < 0:
+                raise ValueError(f"seed must be None or an int >= 0, got {int(seed)!r}")
+            seed = int(seed)
+        if options is not None and not isinstance(options, Mapping):
+            raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
         options = {} if options is None else dict(options)
         unknown = sorted(set(options) - {"damage_profile", "initial_state"})
         if unknown:
@@ -487,6 +506,7 @@ class NonlinearQuadrotorEnv(gym.Env):
                 )
         # The manager validates the profile (rotor ids) before it changes anything.
         self._begin_episode(x0, profile)
+        self._fired_pending.clear()
         super().reset(seed=seed)
         if self._turbulence is not None:
             episode_seed = int(self.np_random.integers(2**63))
@@ -514,7 +534,7 @@ class NonlinearQuadrotorEnv(gym.Env):
             changes: time, state, damage and logs stay as they were).
         """
         size = self._action_size
-        if isinstance(action, np.ndarray) and action.shape == (size,):
+        if isinstance(action, np.ndarray) and action.shape == (size,) and action.dtype.kind == "f":
             command = action.astype(np.float64, copy=False)
         else:
             command = as_finite_vector(action, "action", size)
@@ -605,6 +625,8 @@ class NonlinearQuadrotorEnv(gym.Env):
             self._k = k + 1
             self._mu_log[k + 1] = info["damage_state"] if path.active else 1.0
             obs = out.copy()
+        if self._fired_pending:
+            self._run_damage_callbacks()
         reward = 0.0
         if self._reward_fn is not None:
             reward = float(self._reward_fn(x_prev.copy(), command.copy(), obs.copy(), info))
@@ -748,10 +770,41 @@ class NonlinearQuadrotorEnv(gym.Env):
             close_figure(self._figure)
             self._figure = None
 
+    def _defer_callback(self, event: DamageEvent, snapshot: RotorDamageState) -> None:
+        """Keep a fired event for :meth:`_run_damage_callbacks` at the end of the step."""
+        self._fired_pending.append((event, snapshot))
+
+    def _run_damage_callbacks(self) -> None:
+        """Call ``damage_event_callback`` for this step's events, the step being complete."""
+        pending = self._fired_pending
+        self._fired_pending = []
+        for event, snapshot in pending:
+            self._damage_callback(event, snapshot)
+
+    # ------------------------------------------------------------------ pickling
+    _HISTORY = ("_states", "_mu_log", "_rotor_states")
+
     def __getstate__(self) -> dict[str, Any]:
+        """Pickle the rows of history this episode has used, not the preallocated buffers."""
         state = self.__dict__.copy()
         state["_figure"] = None
+        used = self._k + 1
+        for name in self._HISTORY:
+            if name in state:
+                state[name] = state[name][:used].copy()
+        state["_controls"] = self._controls[: self._k].copy()
         return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Rebuild the full-length buffers around the pickled rows (the rest uninitialised)."""
+        n = state["_n_steps"]
+        for name in (*self._HISTORY, "_controls"):
+            if name in state:
+                rows = state[name]
+                full = np.empty((n if name == "_controls" else n + 1, *rows.shape[1:]))
+                full[: rows.shape[0]] = rows
+                state[name] = full
+        self.__dict__.update(state)
 
 
 def _check_belief(
