@@ -43,7 +43,7 @@ from quadsim.damage.profile import check_event_rotor
 from quadsim.envs.quadrotor import ActionMode
 from quadsim.integrators import Integrator
 from quadsim.io.archive import check_regular_file
-from quadsim.io.paths import MAX_NAME_LENGTH, check_file_name
+from quadsim.io.paths import check_file_name
 from quadsim.params import QuadrotorParameters
 from quadsim.state import CONTROL_SIZE, STATE_NAMES
 
@@ -246,7 +246,7 @@ def scenario_schema() -> type:
     return msgspec.defstruct(
         "ScenarioFile",
         [
-            ("name", Annotated[str, meta(max_length=MAX_NAME_LENGTH)] | None, None),
+            ("name", str | None, None),
             ("duration", float | None, None),
             ("dt", float | None, None),
             ("integrator", Literal[tuple(m.value for m in Integrator)] | None, None),
@@ -424,7 +424,7 @@ def _check_yaml_events(yaml: Any, loader: type, path: str, text: str, limits: Sc
             value = event.value
             if len(value) > limits.max_string:
                 raise fail(event, f"a value longer than {limits.max_string} characters")
-            plain = event.style is None
+            plain = not event.style  # None (Python parser) or "" (libyaml) for plain scalars
             if plain and len(value) > limits.max_number_chars and _YAML_NUMBER.fullmatch(value):
                 raise fail(
                     event, f"a number literal longer than {limits.max_number_chars} characters"
@@ -497,7 +497,10 @@ def _check_values(data: Any, source: _Source, limits: ScenarioLimits) -> None:
             pass
         elif isinstance(value, int):
             if abs(value) > _MAX_INT:
-                raise source.error(key, f"integer out of range (|value| <= 2**53), got {value:.3e}")
+                raise source.error(
+                    key,
+                    f"integer out of range (|value| <= 2**53), got {len(str(abs(value)))} digits",
+                )
         elif isinstance(value, float):
             if not math.isfinite(value):
                 raise source.error(key, f"must be finite, got {value!r}")
@@ -610,6 +613,13 @@ def _schema_error(exc: Exception, data: Any, source: _Source) -> ScenarioError:
         except (KeyError, IndexError, TypeError):
             value = None
             break
+    if key in (("integrator",), ("action", "mode")):
+        return source.error(key, f"must be one of {_choices(key)}, got {_describe(value)}")
+    if key[:2] == ("action", "constant"):
+        return source.error(
+            ("action", "constant"),
+            f'must be "hover" or a list of 4 numbers, got {_describe(data["action"]["constant"])}',
+        )
     unknown = re.fullmatch(r"Object contains unknown field `(.*)`", text)
     if unknown:
         name = unknown.group(1)
@@ -631,12 +641,7 @@ def _schema_error(exc: Exception, data: Any, source: _Source) -> ScenarioError:
             words.get(w.strip(), w.strip()) for w in what.split("|") if w.strip() != "null"
         )
         got = {"object": "table", "array": "list"}.get(expected.group(2), expected.group(2))
-        if (key and key[-1] == "constant") or (len(key) > 1 and key[-2] == "constant"):
-            wanted = '"hover" or a list of 4 numbers'
         return source.error(key, f"must be {wanted}, got {got} {_describe(value)}")
-    if "Invalid enum value" in text:
-        choices = _choices(key)
-        return source.error(key, f"must be one of {choices}, got {_describe(value)}")
     if key and key[-1] == "kind" and "Invalid value" in text:
         listed = ", ".join(repr(k) for k in _EVENT_CLASSES)
         return source.error(key, f"kind must be one of {listed}; got {_describe(value)}")
@@ -665,9 +670,7 @@ def fields_of(struct: type) -> tuple:
 def _choices(key: tuple) -> list[str]:
     if key == ("integrator",):
         return [m.value for m in Integrator]
-    if key == ("action", "mode"):
-        return [m.value for m in ActionMode]
-    return ["hover"]
+    return [m.value for m in ActionMode]
 
 
 # ---------------------------------------------------------------------- stage 3: meaning
