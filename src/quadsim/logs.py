@@ -631,7 +631,8 @@ def load_log(path: str | Path, *, max_bytes: int = DEFAULT_MAX_LOG_BYTES) -> Fli
     except FileNotFoundError:
         raise
     except ArchiveError as exc:
-        raise InvalidLogError(f"not a quadsim flight log ({exc})") from exc
+        reason = str(exc).removeprefix(f"{source}: ")
+        raise InvalidLogError(f"{source}: not a quadsim flight log ({reason})") from exc
     text = arrays.pop("metadata")
     if text.dtype.itemsize // 4 > MAX_METADATA_CHARS:
         raise InvalidLogError(f"{source}: metadata longer than {MAX_METADATA_CHARS} characters")

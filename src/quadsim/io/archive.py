@@ -13,6 +13,7 @@ import math
 import os
 import stat
 import zipfile
+import zlib
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -70,7 +71,8 @@ def _read_header(handle, entry: str, source: str) -> tuple[tuple[int, ...], bool
             raise ArchiveError(f"{source}: entry {entry!r} has .npy version {version}")
     except ArchiveError:
         raise
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, SyntaxError, TypeError) as exc:
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, SyntaxError, TypeError,
+            zlib.error) as exc:  # fmt: skip
         raise ArchiveError(f"{source}: entry {entry!r} is not a valid .npy array ({exc})") from exc
     return tuple(int(n) for n in shape), bool(fortran), dtype
 
@@ -149,7 +151,13 @@ def read_npz(
                 )
             try:
                 handle = archive.open(info)
-            except (zipfile.BadZipFile, OSError, ValueError, NotImplementedError) as exc:
+            except (
+                zipfile.BadZipFile,
+                OSError,
+                ValueError,
+                NotImplementedError,
+                zlib.error,
+            ) as exc:
                 raise ArchiveError(f"{source}: entry {name!r} cannot be read ({exc})") from exc
             with handle:
                 shape, fortran, dtype = _read_header(handle, name, source)
@@ -183,7 +191,7 @@ def read_npz(
                             break
                         done += got
                     trailing = handle.read(1)  # reaching the end checks the CRC
-            except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+            except (zipfile.BadZipFile, OSError, EOFError, ValueError, zlib.error) as exc:
                 raise ArchiveError(f"{source}: entry {name!r} is corrupted ({exc})") from exc
             if done != nbytes or trailing:
                 raise ArchiveError(
