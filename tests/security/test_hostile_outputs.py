@@ -5,8 +5,10 @@ interrupted write (an exception or Ctrl-C in the middle of it) leaves the file t
 exactly as it was and no temporary behind.
 """
 
+import gc
 import os
 import stat
+import warnings
 
 import numpy as np
 import pytest
@@ -132,7 +134,6 @@ def test_an_interrupted_csv_export_keeps_the_old_csv(tmp_path, monkeypatch, log_
     assert fingerprint(tmp_path) == before
 
 
-@pytest.mark.filterwarnings("ignore:Animation was deleted without rendering")  # save is broken
 def test_an_interrupted_figure_and_movie_keep_the_old_files(tmp_path, cli, monkeypatch, log_bytes):
     from matplotlib import animation, figure
 
@@ -150,6 +151,9 @@ def test_an_interrupted_figure_and_movie_keep_the_old_files(tmp_path, cli, monke
     code, _, err = cli("animate", tmp_path / "g.npz", "--dpi", "20", "--fps", "2", "-q")
     assert code == ExitCode.FAILURE
     assert "cannot write" in err
+    with warnings.catch_warnings():  # the never-rendered animation warns when collected
+        warnings.simplefilter("ignore", UserWarning)
+        gc.collect()
     assert fingerprint(tmp_path) == before
 
 
