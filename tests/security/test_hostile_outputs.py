@@ -92,7 +92,7 @@ def _interrupt_after_writing(monkeypatch, module, name, exc):
         target = next(a for a in args if isinstance(a, str | os.PathLike))
         with open(target, "wb") as handle:
             handle.write(b"half a file")
-        raise exc
+        raise type(exc)(*exc.args)  # a fresh one: no traceback kept alive between calls
 
     monkeypatch.setattr(module, name, partial)
 
