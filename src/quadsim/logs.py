@@ -593,6 +593,9 @@ _ARRAY_NDIM = {"times": 1, "states": 2, "actions": 2, "controls": 2, "rotor_comm
 class InvalidLogError(ValueError):
     """A file that is not a readable quadsim flight log; the one-line message says why."""
 
+    def __init__(self, message: str) -> None:
+        super().__init__(" ".join(message.splitlines()))
+
 
 def load_log(path: str | Path, *, max_bytes: int = DEFAULT_MAX_LOG_BYTES) -> FlightLog:
     """Read a flight log written by :meth:`FlightLog.save`, checking everything in it.

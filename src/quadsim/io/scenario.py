@@ -131,7 +131,8 @@ class ScenarioError(ValueError):
         self, message: str, key: str, source: str | None = None, line: int | None = None
     ) -> None:
         where = "" if source is None else (f"{source}:{line}: " if line else f"{source}: ")
-        super().__init__(f"{where}{key}: {message}")
+        one_line = re.sub(r"\s*\n\s*", " ", message)  # a parser's message may span lines
+        super().__init__(f"{where}{key}: {one_line}")
         self.key = key
         self.source = source
         self.line = line
