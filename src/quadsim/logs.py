@@ -49,7 +49,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from quadsim._validation import check_choice, check_nonnegative, check_positive
+from quadsim._validation import as_real_input, check_choice, check_nonnegative, check_positive
 from quadsim.allocation import XConfigAllocator
 from quadsim.damage.events import (
     DamageEvent,
@@ -225,6 +225,8 @@ class FlightLog:
     ------
     ValueError
         If the array shapes do not fit together or the metadata lack a required key.
+    TypeError
+        If an array is not real numbers (complex, bool, object, string refused).
     """
 
     times: np.ndarray
@@ -239,7 +241,7 @@ class FlightLog:
     def __post_init__(self) -> None:
         arrays = {}
         for name in _ARRAYS:
-            value = np.array(getattr(self, name), dtype=np.float64)
+            value = np.array(as_real_input(getattr(self, name), name), dtype=np.float64)
             value.setflags(write=False)
             arrays[name] = value
         n_states = arrays["times"].shape[0] if arrays["times"].ndim == 1 else -1
@@ -348,7 +350,7 @@ class FlightLog:
         n_steps = env.step_count
         allocator = env.allocator
         width = CONTROL_SIZE if mode == ActionMode.VIRTUAL.value else allocator.n_rotors
-        commands = np.array(actions, dtype=np.float64).reshape(-1, width)
+        commands = np.array(as_real_input(actions, "actions"), dtype=np.float64).reshape(-1, width)
         if commands.shape[0] != n_steps or not np.isfinite(commands).all():
             raise ValueError(
                 f"actions must be {n_steps} finite rows of {width} (one per step taken), got "

@@ -78,9 +78,9 @@ CASES = [
     ("s.toml", "dtt = 0.1\n", "s.toml:1: dtt: unknown key (did you mean 'dt'?)"),
     # durations and step counts have a ceiling
     ("s.toml", "duration = 1e9\n", "s.toml:1: duration: 1000000000.0 s at dt=0.01 s is 1e+11 "
-     "steps, more than the limit of 200000 (raise it with --max-steps)"),
+     "steps, more than the limit of 100000 (raise it with --max-steps)"),
     ("s.toml", "dt = 1e-12\n", "duration: 10.0 s at dt=1e-12 s is 1e+13 steps, more than the"),
-    ("s.toml", "duration = 1e308\ndt = 1e-308\n", "steps, more than the limit of 200000"),
+    ("s.toml", "duration = 1e308\ndt = 1e-308\n", "steps, more than the limit of 100000"),
     # a name from the file is a file name, never a path
     ("s.toml", 'name = "../../x"\n', "s.toml:1: name: must be a file name, not a path"),
     ("s.toml", 'name = "/tmp/x"\n', "s.toml:1: name: must be a file name, not a path"),
@@ -141,9 +141,9 @@ def test_library_loader_raises_scenario_error_with_the_line(tmp_path):
 
 
 def test_limits_are_checked_on_merged_options_too():
-    with pytest.raises(ScenarioError, match="more than the limit of 200000"):
-        build_scenario({"duration": 3000.0, "dt": 0.01})
-    assert build_scenario({"duration": 2000.0, "dt": 0.01}).n_steps == DEFAULT_LIMITS.max_steps
+    with pytest.raises(ScenarioError, match="more than the limit of 100000"):
+        build_scenario({"duration": 1500.0, "dt": 0.01})
+    assert build_scenario({"duration": 1000.0, "dt": 0.01}).n_steps == DEFAULT_LIMITS.max_steps
 
 
 # ---------------------------------------------------------------------- command files
@@ -185,4 +185,18 @@ def test_npy_header_declaring_a_huge_array_is_refused_before_reading(in_tmp, cli
         handle.write(b"\0" * 64)
     code, _, err = cli("simulate", "--commands", "c.npy", "-q")
     assert code == ExitCode.USAGE
-    assert "c.npy' has 1000000000000 rows, more than the limit of 200000 steps" in err
+    assert "c.npy' has 1000000000000 rows, more than the limit of 100000 steps" in err
+
+
+def test_without_msgspec_the_error_names_the_cli_extra(in_tmp, cli, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "msgspec", None)  # as if not installed
+    with pytest.raises(
+        ImportError, match=r"install the 'cli' extra \(pip install 'quadsim\[cli\]'\)"
+    ):
+        build_scenario({"duration": 1.0})
+    code, _, err = cli("simulate", "--duration", "0.1")
+    assert code == ExitCode.FAILURE
+    assert "scenario files are checked with msgspec: install the 'cli' extra" in err
+    assert list(in_tmp.iterdir()) == []

@@ -104,7 +104,7 @@ class ScenarioLimits:
     max_string: int = 4096
     max_number_chars: int = 64
     max_events: int = 1000
-    max_steps: int = 200_000
+    max_steps: int = 100_000
     max_command_bytes: int = 64 * 1024 * 1024
 
 
