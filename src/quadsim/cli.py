@@ -193,6 +193,8 @@ def _save_figure(figure: Any, path: Path, dpi: float) -> Path:
     try:
         with atomic_path(path) as temporary:
             figure.savefig(temporary, dpi=dpi, format=path.suffix.lstrip(".").lower())
+    except (ValueError, OverflowError) as exc:
+        raise _CommandFailedError(f"cannot draw {str(path)!r} ({exc})") from exc
     except OSError as exc:
         raise _CommandFailedError(f"cannot write {str(path)!r} ({exc.strerror or exc})") from exc
     return path
@@ -541,7 +543,11 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise ScenarioError(str(exc), "--out") from exc
     for kind in kinds:
-        path = _save_figure(makers[kind](log), targets[kind], args.dpi)
+        try:
+            figure = makers[kind](log)
+        except (ValueError, OverflowError, FloatingPointError) as exc:
+            raise _CommandFailedError(f"cannot draw the {kind} figure ({exc})") from exc
+        path = _save_figure(figure, targets[kind], args.dpi)
         _say(args, str(path))
     return ExitCode.OK
 
@@ -574,6 +580,8 @@ def _cmd_animate(args: argparse.Namespace) -> int:
             raise _CommandFailedError(str(exc)) from exc
         except OSError as exc:
             raise _CommandFailedError(f"cannot write {str(output)!r} ({exc})") from exc
+        except (ValueError, OverflowError) as exc:
+            raise _CommandFailedError(f"cannot draw {str(output)!r} ({exc})") from exc
     _say(args, f"{n_frames} frames -> {written}")
     return ExitCode.OK
 

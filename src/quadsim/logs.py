@@ -70,6 +70,7 @@ __all__ = [
     "EVENT_KINDS",
     "LOG_FORMAT",
     "LOG_FORMAT_VERSION",
+    "MAX_LOG_MAGNITUDE",
     "STATE_UNITS",
     "FiredEvent",
     "FlightLog",
@@ -589,6 +590,10 @@ MAX_NAME_CHARS = 256
 MAX_LOG_EVENTS = 10_000
 """Most fired events or damage-profile records a log may list."""
 
+MAX_LOG_MAGNITUDE = 1e200
+"""Largest magnitude of an array entry of a log read back (beyond it, plotting overflows; a
+flight that far out has long left any physical meaning)."""
+
 _ARRAY_NDIM = {"times": 1, "states": 2, "actions": 2, "controls": 2, "rotor_commands": 2, "mu": 2}
 
 
@@ -775,6 +780,11 @@ def _check_arrays(log: FlightLog, source: Path) -> None:
         if not np.isfinite(values).all():
             row = int(np.argwhere(~np.isfinite(values))[0][0])
             raise InvalidLogError(f"{source}: {name} has a non-finite entry in row {row}")
+        if (np.abs(values) > MAX_LOG_MAGNITUDE).any():
+            row = int(np.argwhere(np.abs(values) > MAX_LOG_MAGNITUDE)[0][0])
+            raise InvalidLogError(
+                f"{source}: {name} has an entry beyond +-{MAX_LOG_MAGNITUDE:g} in row {row}"
+            )
     times = log.times
     if times.size > 1 and not (np.diff(times) > 0.0).all():
         row = int(np.argwhere(~(np.diff(times) > 0.0))[0][0]) + 1

@@ -48,6 +48,7 @@ CONTENT_CASES = [
     (_array("states", lambda a: _set(a, (5, 2), np.nan)), "states has a non-finite entry in row 5"),
     (_array("times", lambda a: _set(a, -1, np.inf)), "times has a non-finite entry in row 20"),
     (_array("actions", lambda a: _set(a, (0, 0), -np.inf)), "actions has a non-finite entry"),
+    (_array("states", lambda a: _set(a, (6, 0), -1e308)), "states has an entry beyond +-1e+200 in"),
     (_array("times", lambda a: a[::-1].copy()), "times must increase strictly, not at row 1"),
     (_array("times", lambda a: _set(a, 3, a[2])), "times must increase strictly, not at row 3"),
     (_array("mu", lambda a: _set(a, (4, 1), 1.5)), "mu must be in [0, 1], not in row 4"),
