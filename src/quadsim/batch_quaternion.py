@@ -54,6 +54,8 @@ def _advance_vehicles(x, u, params, dt, method, n_steps, status, steps_done, his
             if status[i] == _kernels.STATUS_OK:
                 _quat_kernels._advance(x[i], u[step if per_step else 0, i], dt, p, method, out,
                                        work)  # fmt: skip
+                # a zero or overflowing quaternion norm is NON_FINITE too (the kernel's cache
+                # depends on _finish: this file changes with it, so Numba recompiles it)
                 result = _quat_kernels._finish(out)
                 if result == _kernels.STATUS_OK:
                     x[i] = out
@@ -87,8 +89,9 @@ class QuaternionBatchQuadrotor:
     Notes
     -----
     Controls are virtual, ``[T, tau_x, tau_y, tau_z]`` (N, N*m), held over each step. There is
-    no gimbal lock; a vehicle whose step would give a non-finite state keeps its last good state
-    with status :attr:`VehicleStatus.NON_FINITE` while the others go on. Invalid input raises
+    no gimbal lock; a vehicle whose step would give a non-finite state (a quaternion norm that
+    overflows included) keeps its last good state with status :attr:`VehicleStatus.NON_FINITE`
+    while the others go on. Invalid input raises
     and no vehicle moves.
     """
 
