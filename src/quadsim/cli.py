@@ -70,8 +70,8 @@ DEMO_SCENARIOS: tuple[str, ...] = (
 
 PLOT_KINDS: tuple[str, ...] = ("overview", "states", "effectiveness", "trajectory", "rotors")
 
-MAX_FRAMES = 20_000
-"""Most frames ``quadsim animate`` draws (``duration * fps / speed``)."""
+MAX_FRAMES = 2000
+"""Most frames ``quadsim animate`` draws (``duration * fps / speed``): 100 s of movie at 20 fps."""
 
 _DEFAULT_DURATION = 10.0  # s
 _DEFAULT_DT = 0.01  # s

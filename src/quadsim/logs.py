@@ -577,9 +577,9 @@ class FlightLog:
         return frame
 
 
-DEFAULT_MAX_LOG_BYTES = 128 * 1024 * 1024
+DEFAULT_MAX_LOG_BYTES = 64 * 1024 * 1024
 """Most bytes the arrays of a log may hold, read from the headers before any data
-(:func:`load_log`'s ``max_bytes``; about half a million steps of a quadrotor)."""
+(:func:`load_log`'s ``max_bytes``; about 290 000 steps of a quadrotor)."""
 
 MAX_METADATA_CHARS = 1_000_000
 """Longest metadata JSON text, characters."""

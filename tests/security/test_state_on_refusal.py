@@ -264,7 +264,7 @@ def test_cli_option_bounds(capsys, argv, message):
 
 def test_animate_refuses_too_many_frames_before_drawing(in_tmp, cli):
     assert main(["simulate", "--duration", "2", "-o", "f.npz", "-q"]) == 0
-    code, _, err = cli("animate", "f.npz", "--fps", "120", "--speed", "0.01")
+    code, _, err = cli("animate", "f.npz", "--fps", "120", "--speed", "0.1")
     assert code == ExitCode.USAGE
-    assert "2 s at --fps 120 and --speed 0.01 is 24001 frames, more than 20000" in err
+    assert "2 s at --fps 120 and --speed 0.1 is 2401 frames, more than 2000" in err
     assert sorted(p.name for p in in_tmp.iterdir()) == ["f.npz"]
