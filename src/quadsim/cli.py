@@ -307,7 +307,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         base = Path(args.scenario).resolve().parent
     merged = _merge_options(data, args)
     scenario = build_scenario(merged, source, base, limits)
-    output = _log_target(Path(args.output or f"{scenario.name}.npz"))
+    output = Path(args.output or f"{scenario.name}.npz")
+    if output.is_dir() or not output.name:
+        raise ScenarioError(f"{str(output)!r} is a folder, expected a file name", "-o/--output")
+    output = _log_target(output)
     outputs = {"-o/--output": output}
     if args.csv:
         outputs["--csv"] = Path(args.csv)
@@ -477,7 +480,10 @@ def _cmd_benchmark_ftc(args: argparse.Namespace) -> int:
                 f"unknown controller {name!r}, expected one of {known}", "--controllers"
             )
     if args.record:
-        outputs = {"table": Path(args.out) / "table.md", "--record": Path(args.record)}
+        record = Path(args.record)
+        if record.exists() and not record.is_file():
+            raise ScenarioError(f"{str(record)!r} is not a regular file", "--record")
+        outputs = {"table": Path(args.out) / "table.md", "--record": record}
         try:
             check_distinct(outputs, {})
         except ValueError as exc:

@@ -38,7 +38,9 @@ def scenario(in_tmp):
         (["--commands", "c.csv", "--csv", "c.csv"], "would overwrite the command file"),
         (["s.toml", "-o", "x.npz", "--csv", "x.npz"], "-o/--output and --csv are the same file"),
         (["s.toml", "-o", "y", "--csv", "y.npz"], "and --csv are the same file 'y.npz'"),
-        (["s.toml", "-o", "sub"], "-o/--output: 'sub.npz' is a folder, expected a file name"),
+        (["s.toml", "-o", "sub"], "-o/--output: 'sub' is a folder, expected a file name"),
+        (["s.toml", "-o", "sub.npz"], "-o/--output: 'sub.npz' is a folder, expected a file name"),
+        (["s.toml", "-o", "/"], "-o/--output: '/' is a folder, expected a file name"),
         (["s.toml", "--name", "../up"], "name: must be a file name, not a path"),
     ],
 )
@@ -69,6 +71,14 @@ def test_animate_refuses_to_write_over_its_log(in_tmp, cli, log_bytes):
     assert code == ExitCode.USAGE
     assert "--output 'm.gif' would overwrite the log 'm.gif'" in err
     assert fingerprint(in_tmp) == before
+
+
+def test_benchmark_record_that_is_a_folder_is_refused_before_flying(in_tmp, cli):
+    (in_tmp / "r.md").mkdir()
+    code, _, err = cli("benchmark-ftc", "--out", "o", "--record", "r.md", "--no-figures")
+    assert code == ExitCode.USAGE
+    assert "--record: 'r.md' is not a regular file" in err
+    assert [p.name for p in in_tmp.iterdir()] == ["r.md"]
 
 
 def test_benchmark_record_onto_its_own_table_is_refused(in_tmp, cli):
