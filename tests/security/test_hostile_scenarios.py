@@ -39,6 +39,9 @@ CASES = [
     ("s.yaml", "duration: " + "9" * 400 + "\n", "s.yaml:1: syntax: not valid YAML for a scenario: "
      "a number literal longer than 64 characters"),
     ("s.yaml", "1: 2\n", "s.yaml: scenario: keys must be strings, got 1"),
+    ("s.yaml", "dt: 0.01\nairframe: {m: 1.5, m: 2.0}\n",
+     "s.yaml:2: syntax: not valid YAML for a scenario: duplicate key 'm'"),
+    ("s.yaml", "? [a, b]\n: 1\n", "keys must be plain values, not lists or tables"),
     ("s.yaml", "- 1\n", "s.yaml: scenario: the file must hold a table of keys, got list"),
     ("s.yaml", "when: 2001-12-14\n", "s.yaml:1: when: must be a number, string, list or table"),
     ("s.yaml", "duration: .inf\n", "s.yaml:1: duration: must be finite, got inf"),

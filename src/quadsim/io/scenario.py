@@ -393,8 +393,12 @@ _YAML_NUMBER = re.compile(r"[-+]?(0x[0-9a-fA-F_]+|0o?[0-7_]+|0b[01_]+|[0-9][0-9_
 
 
 def _check_yaml_events(yaml: Any, loader: type, path: str, text: str, limits: ScenarioLimits):
-    """Walk the YAML event stream (no node built yet) and refuse what could expand or hide."""
-    depth = 0
+    """Walk the YAML event stream (no node built yet) and refuse what could expand or hide.
+
+    Anchors, aliases, tags and second documents are refused, and so are duplicate or
+    non-scalar keys (YAML would keep the last value of a duplicate silently).
+    """
+    open_collections: list[list] = []  # [is a mapping, next node is a key, keys seen]
     count = 0
     documents = 0
 
@@ -415,12 +419,25 @@ def _check_yaml_events(yaml: Any, loader: type, path: str, text: str, limits: Sc
             documents += 1
             if documents > 1:
                 raise fail(event, "one document only (found a second '---')")
-        elif isinstance(event, yaml.CollectionStartEvent):
-            depth += 1
-            if depth > limits.max_depth:
+        if isinstance(event, yaml.NodeEvent):
+            count += 1
+            if count > limits.max_nodes:
+                raise fail(event, f"more than {limits.max_nodes} values")
+            if open_collections and open_collections[-1][0]:
+                mapping = open_collections[-1]
+                if mapping[1]:
+                    if not isinstance(event, yaml.ScalarEvent):
+                        raise fail(event, "keys must be plain values, not lists or tables")
+                    if event.value in mapping[2]:
+                        raise fail(event, f"duplicate key {_describe(event.value)}")
+                    mapping[2].add(event.value)
+                mapping[1] = not mapping[1]
+        if isinstance(event, yaml.CollectionStartEvent):
+            open_collections.append([isinstance(event, yaml.MappingStartEvent), True, set()])
+            if len(open_collections) > limits.max_depth:
                 raise fail(event, f"nesting deeper than {limits.max_depth} levels")
         elif isinstance(event, yaml.CollectionEndEvent):
-            depth -= 1
+            open_collections.pop()
         elif isinstance(event, yaml.ScalarEvent):
             value = event.value
             if len(value) > limits.max_string:
@@ -430,10 +447,6 @@ def _check_yaml_events(yaml: Any, loader: type, path: str, text: str, limits: Sc
                 raise fail(
                     event, f"a number literal longer than {limits.max_number_chars} characters"
                 )
-        if isinstance(event, yaml.NodeEvent):
-            count += 1
-            if count > limits.max_nodes:
-                raise fail(event, f"more than {limits.max_nodes} values")
 
 
 def _read_yaml(path: str, text: str, limits: ScenarioLimits) -> tuple[Any, dict[tuple, int]]:
