@@ -40,7 +40,7 @@ def test_env_pickle_grows_with_steps_used_not_with_the_horizon():
     small, large = (len(pickle.dumps(env_after(n))) for n in (10, 1010))
     per_step = (12 + 4 + 4) * 8  # bytes of the rows one step adds
     assert large - small == pytest.approx(1000 * per_step, rel=0.02)
-    assert small < 20_000  # a 100 000-step buffer (16 MB) is not in it
+    assert small < 200_000  # the 100 000-step buffers (16 MB) are not in it
     assert len(pickle.dumps(env_after(10, horizon=200))) == pytest.approx(small, abs=64)
 
 

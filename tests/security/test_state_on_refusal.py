@@ -216,7 +216,7 @@ def test_the_overflow_case_really_has_finite_entries():
     assert np.isfinite(out).all()
     with np.errstate(over="ignore"):
         assert np.sum(out[6:10] ** 2) == np.inf
-    assert _quat_kernels._finish(out) == _kernels.STATUS_NON_FINITE
+    assert _quat_kernels.finish_quaternion_step(out) == _kernels.STATUS_NON_FINITE
 
 
 def test_quaternion_overflow_raises_non_finite_with_the_state_kept():
