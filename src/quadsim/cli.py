@@ -289,9 +289,7 @@ def _refuse_overlaps(outputs: dict[str, Path], inputs: dict[str, Path]) -> None:
         check_distinct(outputs, inputs)
     except ValueError as exc:
         raise ScenarioError(str(exc), next(iter(outputs))) from exc
-    for what, path in outputs.items():
-        if path.is_dir():
-            raise ScenarioError(f"{str(path)!r} is a folder, expected a file name", what)
+    for path in outputs.values():
         folder = path.parent if str(path.parent) else Path(".")
         if not folder.is_dir():
             raise _CommandFailedError(f"cannot write {str(path)!r} (no folder {str(folder)!r})")

@@ -41,6 +41,8 @@ def scenario(in_tmp):
         (["s.toml", "-o", "sub"], "-o/--output: 'sub' is a folder, expected a file name"),
         (["s.toml", "-o", "sub.npz"], "-o/--output: 'sub.npz' is a folder, expected a file name"),
         (["s.toml", "-o", "/"], "-o/--output: '/' is a folder, expected a file name"),
+        (["s.toml", "--csv", "sub"], "--csv 'sub' exists and is not a regular file"),
+        (["s.toml", "--csv", "/dev/null"], "--csv '/dev/null' exists and is not a regular file"),
         (["s.toml", "--name", "../up"], "name: must be a file name, not a path"),
     ],
 )
@@ -165,6 +167,19 @@ def test_an_interrupted_figure_and_movie_keep_the_old_files(tmp_path, cli, monke
         warnings.simplefilter("ignore", UserWarning)
         gc.collect()
     assert fingerprint(tmp_path) == before
+
+
+def test_atomic_path_writes_through_links_and_never_replaces_a_device(tmp_path):
+    (tmp_path / "real.txt").write_text("old", encoding="utf-8")
+    os.symlink("real.txt", tmp_path / "link.txt")
+    write_text_atomic(tmp_path / "link.txt", "new")
+    assert (tmp_path / "link.txt").is_symlink()
+    assert (tmp_path / "real.txt").read_text(encoding="utf-8") == "new"
+    with pytest.raises(OSError, match="not a regular file, refusing to replace it"):
+        write_text_atomic("/dev/null", "x")
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
+    with pytest.raises(OSError, match="not a regular file"):
+        write_text_atomic(tmp_path, "x")
 
 
 def test_atomic_path_permissions_and_cleanup(tmp_path):

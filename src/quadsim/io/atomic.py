@@ -9,6 +9,7 @@ hidden ``.NAME.*.tmp`` file beside it, never a half-written target. See docs/cli
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from collections.abc import Iterator
@@ -46,12 +47,21 @@ def atomic_path(target: str | Path) -> Iterator[Path]:
     Path
         Where to write the data.
 
+    A symbolic link is written through (its target is replaced), as :func:`open` would; a
+    target that exists and is not a regular file (a folder, a device such as ``/dev/null``, a
+    FIFO) is refused, never replaced.
+
     Raises
     ------
     OSError
-        If the folder is not writable (nothing is written then).
+        If the folder is not writable, or ``target`` is not a regular file (nothing is written
+        then).
     """
     final = Path(target)
+    if final.is_symlink():
+        final = Path(os.path.realpath(final))
+    if final.exists() and not final.is_file():
+        raise OSError(errno.EINVAL, "not a regular file, refusing to replace it", str(final))
     fd, name = tempfile.mkstemp(
         prefix=f".{final.name[:64]}.", suffix=f".tmp{final.suffix}", dir=final.parent or "."
     )

@@ -65,7 +65,9 @@ def same_file(a: Path, b: Path) -> bool:
 
 
 def check_distinct(outputs: Mapping[str, Path], inputs: Mapping[str, Path]) -> None:
-    """Raise ValueError if an output is an input, or two outputs are the same file.
+    """Raise ValueError if an output is an input, one file twice, or not a regular file.
+
+    An output that exists must be a regular file (not a folder, a device, a FIFO).
 
     Parameters
     ----------
@@ -73,6 +75,9 @@ def check_distinct(outputs: Mapping[str, Path], inputs: Mapping[str, Path]) -> N
         What each file is (``"--csv"``, ``"scenario file"``) -> its path.
     """
     named = list(outputs.items())
+    for what, path in named:
+        if path.exists() and not path.is_file():
+            raise ValueError(f"{what} {str(path)!r} exists and is not a regular file")
     for i, (what, path) in enumerate(named):
         for source, input_path in inputs.items():
             if same_file(path, input_path):
