@@ -789,6 +789,13 @@ def _check_arrays(log: FlightLog, source: Path) -> None:
     if times.size > 1 and not (np.diff(times) > 0.0).all():
         row = int(np.argwhere(~(np.diff(times) > 0.0))[0][0]) + 1
         raise InvalidLogError(f"{source}: times must increase strictly, not at row {row}")
+    spacing = np.diff(times)
+    if spacing.size and not np.allclose(spacing, log.dt, rtol=1e-6, atol=0.0):
+        row = int(np.argwhere(~np.isclose(spacing, log.dt, rtol=1e-6, atol=0.0))[0][0]) + 1
+        raise InvalidLogError(
+            f"{source}: times must be spaced by dt={log.dt!r} s (the time of state k is "
+            f"t0 + k * dt), not at row {row}"
+        )
     if ((log.mu < 0.0) | (log.mu > 1.0)).any():
         row = int(np.argwhere((log.mu < 0.0) | (log.mu > 1.0))[0][0])
         raise InvalidLogError(f"{source}: mu must be in [0, 1], not in row {row}")

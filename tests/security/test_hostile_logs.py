@@ -58,6 +58,8 @@ CONTENT_CASES = [
     (_array("mu", lambda a: a.astype(np.float32)), "mu has dtype '<f4', expected float64"),
     (_array("mu", lambda a: a.astype(np.complex128)), "mu has dtype '<c16', expected kind 'f'"),
     (_array("mu", lambda a: a > 0.5), "mu has dtype '|b1', expected kind 'f'"),
+    (_meta(dt=1e-300), "times must be spaced by dt=1e-300 s (the time of state k is t0 + k * dt)"),
+    (_array("times", lambda a: _set(a, 7, a[7] + 1e-4)), "times must be spaced by dt=0.01 s"),
     (_meta(dt=0.0), "metadata dt must be > 0, got 0.0"),
     (_meta(dt=-0.01), "metadata dt must be > 0, got -0.01"),
     (_meta(dt="0.01"), "metadata dt must be a real number, got str '0.01'"),
