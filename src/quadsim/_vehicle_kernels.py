@@ -29,7 +29,12 @@ from quadsim._kernels import METHOD_EULER, check_step, effectiveness, rhs_into, 
 from quadsim._quat_kernels import finish_quaternion_step, quat_rhs_into, quat_step_into
 from quadsim.aero import aero_wrench
 from quadsim.dynamics.quaternion import quaternion_rotation_entries
-from quadsim.rotors import motor_rate_of_speed, motor_speed_at, rotor_reaction_torque
+from quadsim.rotors import (
+    motor_decayed_speed,
+    motor_rate_of_speed,
+    motor_speed_at,
+    rotor_reaction_torque,
+)
 
 __all__ = [
     "LAG_OFF",
@@ -38,7 +43,6 @@ __all__ = [
     "delivered_into",
     "fast_steps_batch",
     "quat_fast_step",
-    "rotor_speeds_batch",
     "rotor_speeds_into",
     "spec_fast_step",
     "vehicle_piece",
@@ -91,9 +95,18 @@ def delivered_into(omega0, command, t, elapsed, lag, mix, spin, d, omega_sq_eff,
         u[j] = 0.0
     net = 0.0
     net_rate = 0.0
+    lagged = lag[0] > 0.0
+    if lagged:
+        # Off the rate-limit ramp every rotor decays by the same factor: one exp per stage
+        # (motor_speed_at computes this very expression there).
+        decay = math.exp(-elapsed / lag[0])
+        knee = lag[0] * lag[1]
     for i in range(n):
-        if lag[0] > 0.0:
-            w = motor_speed_at(omega0[i], command[i], elapsed, lag[0], lag[1])
+        if lagged:
+            if abs(command[i] - omega0[i]) <= knee:
+                w = motor_decayed_speed(omega0[i], command[i], decay)
+            else:
+                w = motor_speed_at(omega0[i], command[i], elapsed, lag[0], lag[1])
             net += spin[i] * w
             net_rate += spin[i] * motor_rate_of_speed(w, command[i], lag[0], lag[1])
             w2 = w * w
@@ -224,14 +237,16 @@ def quat_fast_step(states, controls, k, u, t, dt, p, method, a, ext, work):
 
 @njit(cache=True, nogil=True, parallel=True)
 def vehicle_steps_batch(rows, x, omega0, command, t_step, dt, params, method, quat, aero_on, a,
-                        ext, lag, mix, spin, damage, out, status, omega_sq_eff, u_eff):  # fmt: skip
+                        ext, lag, mix, spin, damage, out, status, omega_sq_eff, u_eff,
+                        speeds_out):  # fmt: skip
     """One whole step (no event inside) of :func:`vehicle_piece` for each vehicle of ``rows``.
 
     Vehicle ``i`` starts at ``x[i]`` and time ``t_step[i]`` with its rotor speeds ``omega0[i]``,
     command ``command[i]``, per-step inputs ``ext[i]`` and damage rows ``damage[i]``; its
     result goes to ``out[i]``, its status to ``status[i]``, and ``omega_sq_eff[i]``,
-    ``u_eff[i]`` get what its rotors deliver at the step's start. ``params`` is (1, 8) or
-    (N, 8). Bit for bit the single env's piece, vehicle by vehicle, in parallel.
+    ``u_eff[i]`` get what its rotors deliver at the step's start, and with the motor lag
+    ``speeds_out[i]`` its rotor speeds at the step's end. ``params`` is (1, 8) or (N, 8). Bit
+    for bit the single env's piece, vehicle by vehicle, in parallel.
     """
     per_vehicle = params.shape[0] > 1
     n_state = x.shape[1]
@@ -250,6 +265,8 @@ def vehicle_steps_batch(rows, x, omega0, command, t_step, dt, params, method, qu
                 x[i], omega0[i], command[i], t_step[i], t_step[i], dt, p, method, quat, aero_on,
                 a, ext[i], lag, mix, spin, damage[i], out[i], work, u, w2e,
             )  # fmt: skip
+            if lag[0] > 0.0:
+                rotor_speeds_into(omega0[i], command[i], dt, lag, speeds_out[i])
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -283,11 +300,3 @@ def fast_steps_batch(rows, x, u, t_step, dt, params, method, quat, aero_on, a, e
                 status[i] = step_into(states, controls, 0, u[i], dt, p, method, work)
             for j in range(n_state):
                 out[i, j] = states[1, j]
-
-
-@njit(cache=True, nogil=True)
-def rotor_speeds_batch(rows, omega0, command, dt, lag, out):
-    """Rotor speeds (rad/s) at the end of a step for each vehicle of ``rows``."""
-    for r in range(rows.shape[0]):
-        i = rows[r]
-        rotor_speeds_into(omega0[i], command[i], dt, lag, out[i])

@@ -10,6 +10,8 @@ The single env is the reference. Each option set flies, with the same seeded act
 The refused combinations are those of docs/limitations.md, checked at the end.
 """
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -34,7 +36,9 @@ from quadsim.aero import (
 )
 from quadsim.dynamics.quaternion import euler_state_to_quaternion_state
 from quadsim.frames import multirotor_frame
+from quadsim.observation import SensorSuite
 from quadsim.rotors import MotorLag
+from quadsim.sensors import ImuSpec, NavigationSensorSpec, RotorSpeedSensorSpec
 
 N = 3
 X0 = np.array([0.0, 0.0, -5.0, 0.3, -0.2, 0.1, 0.05, -0.04, 0.3, 0.2, -0.1, 0.05])
@@ -60,6 +64,11 @@ DAMAGE = DamageProfile(
 LOSS = DamageProfile([RotorLossEvent(trigger_time=0.055, rotor_id=0)])
 LAG = MotorLag(tau=0.02, rate_max=2e5)
 HEXA = multirotor_frame("hexa_x")
+NOISY_SENSORS = SensorSuite(
+    imu=ImuSpec(gyro_noise_std=0.01, accel_noise_std=0.2, gyro_bias=(0.01, 0.0, -0.02)),
+    rotor_speed=RotorSpeedSensorSpec(noise_std=2.0, delay_steps=2),
+    navigation=NavigationSensorSpec(position_noise_std=0.05, velocity_noise_std=0.1, rate_hz=50.0),
+)
 
 OPTION_SETS = {
     "none": {},
@@ -85,6 +94,23 @@ OPTION_SETS = {
     "quaternion_damage": {"attitude": "quaternion", "damage_profile": DAMAGE},
     "turbulence_damage": {"aero": TURBULENCE, "damage_profile": LOSS},
     "hexa_motor_damage": {"allocator": HEXA, "motor": LAG, "damage_profile": LOSS},
+    "detection_delay": {"detection_delay": 0.03, "damage_profile": LOSS},
+    "believed_profile": {"believed_damage_profile": LOSS, "damage_profile": DAMAGE},
+    "detection_delay_motor_aero": {
+        "detection_delay": 0.02,
+        "damage_profile": DAMAGE,
+        "motor": LAG,
+        "aero": DRAG,
+    },
+    "sensors": {"observation": "sensors"},
+    "sensors_noisy_motor_quaternion": {
+        "observation": "sensors",
+        "sensors": NOISY_SENSORS,
+        "motor": LAG,
+        "attitude": "quaternion",
+        "aero": TURBULENCE,
+        "damage_profile": DAMAGE,
+    },
     "everything": {
         "attitude": "quaternion",
         "aero": AeroOptions(
@@ -100,6 +126,8 @@ OPTION_SETS = {
         "allocator": HEXA,
         "saturation": "px4",
         "omega_min": 100.0,
+        "observation": "sensors",
+        "sensors": NOISY_SENSORS,
     },
 }
 
@@ -169,7 +197,8 @@ TASK_SETS = [
 
 @pytest.mark.parametrize("name", TASK_SETS)
 def test_task_vector_env_equals_sync_with_physics_options(name):
-    options = {k: v for k, v in OPTION_SETS[name].items() if k != "damage_profile"}
+    skip = ("damage_profile", "observation", "sensors")  # the task draws its fault; no sensors
+    options = {k: v for k, v in OPTION_SETS[name].items() if k not in skip}
     kwargs = {"episode_steps": 15, **options}
     native = gym.make_vec(
         "QuadrotorFaultRecovery-v0", num_envs=N, vectorization_mode="vector_entry_point", **kwargs
@@ -188,7 +217,8 @@ def test_task_vector_env_equals_sync_with_physics_options(name):
 BATCH_SETS = [
     "none", "euler_integrator", "aero", "gust", "motor", "motor_inertia", "damage",
     "saturation_px4", "omega_min", "hexa", "airframe", "aero_motor", "aero_damage",
-    "motor_damage", "hexa_motor_damage",
+    "motor_damage", "hexa_motor_damage", "quaternion", "quaternion_aero", "quaternion_motor",
+    "quaternion_damage",
 ]  # fmt: skip
 
 
@@ -198,6 +228,8 @@ def test_batch_vehicles_equal_single_envs(name):
     rng = np.random.default_rng(3)
     steps = 12
     x0 = X0 + rng.normal(0.0, 0.02, (N, 12))
+    if options.get("attitude") == "quaternion":
+        x0 = euler_state_to_quaternion_state(x0)
     batch_kwargs = {k: v for k, v in options.items() if k != "damage_profile"}
     if "motor" in options:
         batch_kwargs["command"] = "omega"
@@ -229,7 +261,6 @@ def test_batch_vehicles_equal_single_envs(name):
 @pytest.mark.parametrize(
     ("front_end", "kwargs", "match"),
     [
-        ("vector", {"detection_delay": 0.05, "damage_profile": LOSS}, "believed damage"),
         ("vector", {"reward_fn": lambda *a: 0.0}, "reward_fn is not supported"),
         ("env", {"rotor_inertia": 1e-5}, "rotor_inertia needs motor"),
         ("env", {"saturation": "px4", "action_space": "rotor"}, "saturation='px4' needs"),
@@ -244,3 +275,32 @@ def test_the_documented_refusals_name_both_options(front_end, kwargs, match):
             )
         else:
             NonlinearQuadrotorEnv(**full)
+
+
+def test_batch_turbulence_gives_vehicle_i_the_series_of_seed_plus_i():
+    turbulence = TURBULENCE.turbulence
+    rng = np.random.default_rng(4)
+    x0 = X0 + rng.normal(0.0, 0.02, (N, 12))
+    batch = BatchQuadrotor(N, x0, aero=TURBULENCE)
+    # A raw env that is not reset flies the series of its turbulence's own seed.
+    envs = [
+        NonlinearQuadrotorEnv(
+            x0[i], 20, aero=AeroOptions(
+                turbulence=dataclasses.replace(turbulence, seed=turbulence.seed + i),
+                wind=TURBULENCE.wind,
+            ),
+        )
+        for i in range(N)
+    ]  # fmt: skip
+    actions = [_actions(envs[0], rng, N) for _ in range(20)]
+    for u in actions:
+        batch.step(u)
+        for i, env in enumerate(envs):
+            env.step(u[i])
+    for i, env in enumerate(envs):
+        np.testing.assert_array_equal(batch.states[i], env.state)
+    first = batch.states
+    batch.reset()  # restarts every vehicle's series: the same actions give the same flight
+    for u in actions:
+        batch.step(u)
+    np.testing.assert_array_equal(batch.states, first)

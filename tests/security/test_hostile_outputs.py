@@ -75,6 +75,19 @@ def test_animate_refuses_to_write_over_its_log(in_tmp, cli, log_bytes):
     assert fingerprint(in_tmp) == before
 
 
+def test_report_and_view_refuse_to_write_over_their_log(in_tmp, cli, log_bytes):
+    (in_tmp / "m.html").write_bytes(log_bytes)  # a log under a report's name
+    (in_tmp / "m.rrd").write_bytes(log_bytes)
+    before = fingerprint(in_tmp)
+    code, _, err = cli("report", "m.html")
+    assert code == ExitCode.USAGE
+    assert "--output 'm.html' would overwrite the log 'm.html'" in err
+    code, _, err = cli("view", "m.rrd", "--save", "m.rrd")
+    assert code == ExitCode.USAGE
+    assert "--save 'm.rrd' would overwrite the log 'm.rrd'" in err
+    assert fingerprint(in_tmp) == before
+
+
 def test_benchmark_record_that_is_a_folder_is_refused_before_flying(in_tmp, cli):
     (in_tmp / "r.md").mkdir()
     code, _, err = cli("benchmark-ftc", "--out", "o", "--record", "r.md", "--no-figures")
