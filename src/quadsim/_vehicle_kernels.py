@@ -24,7 +24,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from quadsim._ext_kernels import ext_rhs_into, ext_step_into
+from quadsim._ext_kernels import add_wrench_into, ext_rhs_into, ext_step_into
 from quadsim._kernels import METHOD_EULER, check_step, effectiveness, rhs_into, step_into
 from quadsim._quat_kernels import finish_quaternion_step, quat_rhs_into, quat_step_into
 from quadsim.aero import aero_wrench
@@ -47,6 +47,7 @@ __all__ = [
     "spec_fast_step",
     "vehicle_piece",
     "vehicle_rhs_into",
+    "vehicle_step_into",
     "vehicle_steps_batch",
 ]
 
@@ -71,12 +72,7 @@ def _quat_aero_rhs_into(x, u, t, p, a, ext, out):
         x[2], x[3], x[4], x[5], x[10], x[11], x[12], r11, r12, r13, r21, r22, r23, r31, r32, r33,
         u[0], t, p[0], p[5], p[6], p[7], a, ext,
     )  # fmt: skip
-    out[3] += f_x / p[0]
-    out[4] += f_y / p[0]
-    out[5] += f_z / p[0]
-    out[10] += m_x / p[2]
-    out[11] += m_y / p[3]
-    out[12] += m_z / p[4]
+    add_wrench_into(out, 3, 10, f_x, f_y, f_z, m_x, m_y, m_z, p)
 
 
 @njit(cache=True, nogil=True)
@@ -147,9 +143,7 @@ def vehicle_rhs_into(x, omega0, command, t, elapsed, p, quat, aero_on, a, ext, l
         rate = 9
     if lag[0] > 0.0 and lag[2] != 0.0:
         tau_x, tau_y, tau_z = rotor_reaction_torque(x[rate], x[rate + 1], net, net_rate, lag[2])
-        out[rate] += tau_x / p[2]
-        out[rate + 1] += tau_y / p[3]
-        out[rate + 2] += tau_z / p[4]
+        add_wrench_into(out, 3, rate, 0.0, 0.0, 0.0, tau_x, tau_y, tau_z, p)
 
 
 @njit(cache=True, nogil=True)
@@ -235,6 +229,24 @@ def quat_fast_step(states, controls, k, u, t, dt, p, method, a, ext, work):
     return quat_step_into(states, controls, k, u, dt, p, method, work)
 
 
+@njit(cache=True, nogil=True)
+def vehicle_step_into(x, omega0, command, t_step, dt, p, method, quat, aero_on, a, ext, lag, mix,
+                      spin, d, out, work, u, omega_sq_eff, u_eff, delivered,
+                      speeds_out):  # fmt: skip
+    """One whole step (no event inside) of :func:`vehicle_piece`, in one compiled call.
+
+    Also writes what the rotors deliver at the step's start (``delivered`` (n,) speeds squared
+    with ``mu``, ``u_eff`` (4,)) and, with the motor lag, the rotor speeds at its end
+    (``speeds_out`` (n,)); the other arguments as for :func:`vehicle_piece`. Returns its status.
+    """
+    delivered_into(omega0, command, t_step, 0.0, lag, mix, spin, d, delivered, u_eff)
+    status = vehicle_piece(x, omega0, command, t_step, t_step, dt, p, method, quat, aero_on, a,
+                           ext, lag, mix, spin, d, out, work, u, omega_sq_eff)  # fmt: skip
+    if lag[0] > 0.0:
+        rotor_speeds_into(omega0, command, dt, lag, speeds_out)
+    return status
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def vehicle_steps_batch(rows, x, omega0, command, t_step, dt, params, method, quat, aero_on, a,
                         ext, lag, mix, spin, damage, out, status, omega_sq_eff, u_eff,
@@ -259,14 +271,11 @@ def vehicle_steps_batch(rows, x, omega0, command, t_step, dt, params, method, qu
         for r in range(b * _BLOCK, min((b + 1) * _BLOCK, n_rows)):
             i = rows[r]
             p = params[i] if per_vehicle else params[0]
-            delivered_into(omega0[i], command[i], t_step[i], 0.0, lag, mix, spin, damage[i],
-                           omega_sq_eff[i], u_eff[i])  # fmt: skip
-            status[i] = vehicle_piece(
-                x[i], omega0[i], command[i], t_step[i], t_step[i], dt, p, method, quat, aero_on,
-                a, ext[i], lag, mix, spin, damage[i], out[i], work, u, w2e,
+            status[i] = vehicle_step_into(
+                x[i], omega0[i], command[i], t_step[i], dt, p, method, quat, aero_on, a, ext[i],
+                lag, mix, spin, damage[i], out[i], work, u, w2e, u_eff[i], omega_sq_eff[i],
+                speeds_out[i],
             )  # fmt: skip
-            if lag[0] > 0.0:
-                rotor_speeds_into(omega0[i], command[i], dt, lag, speeds_out[i])
 
 
 @njit(cache=True, nogil=True, parallel=True)
