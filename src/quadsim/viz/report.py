@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import html
 import json
-import os
-import uuid
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from quadsim.io.atomic import atomic_path
 from quadsim.logs import FlightLog, event_to_record
 from quadsim.viz._flight import LOST_MU, FlightView, mu_colors
 from quadsim.viz._mpl import ned_to_display
@@ -473,11 +472,6 @@ def write_report(
         f"<h2>Time series</h2>\n{series}\n<h2>Metadata</h2>\n{_metadata_table(dict(meta))}\n"
         "</body>\n</html>\n"
     )
-    temporary = target.with_name(f".{target.name}.{uuid.uuid4().hex}.tmp")
-    try:
+    with atomic_path(target) as temporary:
         temporary.write_text(page, encoding="utf-8")
-        os.replace(temporary, target)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
     return target

@@ -29,8 +29,6 @@ entity                         what
 
 from __future__ import annotations
 
-import os
-import uuid
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -39,6 +37,7 @@ import gymnasium as gym
 import numpy as np
 
 from quadsim.dynamics.quaternion import QUATERNION_STATE_SIZE, euler_to_quaternion
+from quadsim.io.atomic import atomic_path
 from quadsim.logs import FlightLog
 from quadsim.viz._flight import (
     LOST_MU,
@@ -317,18 +316,12 @@ def save_rrd(log: FlightLog, path: str | Path, *, reference: Any = None) -> Path
         raise ValueError(f"path must end in .rrd, got {str(target)!r}")
     FlightView.from_log(log, reference)  # refuse bad input before anything is written
     rr = require_rerun()
-    # Rerun creates the file (with the usual permissions); the name is new and hidden.
-    temporary = target.with_name(f".{target.name}.{uuid.uuid4().hex}.tmp")
-    try:
+    with atomic_path(target) as temporary:
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"{log.name}")
         rec.save(temporary)
         record_log(log, rec, reference=reference)
         rec.flush()
         rec.disconnect()
-        os.replace(temporary, target)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
     return target
 
 
