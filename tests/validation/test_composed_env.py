@@ -199,3 +199,23 @@ def test_compiled_quaternion_to_euler_conversion_is_the_numpy_reference():
     out = np.empty((200, 12))
     euler_states_into(x, out)
     np.testing.assert_allclose(out, quaternion_state_to_euler_state(x), rtol=0, atol=2e-15)
+
+
+def test_a_long_horizon_costs_memory_only_when_flown():
+    import tracemalloc
+
+    tracemalloc.start()
+    env = NonlinearQuadrotorEnv(X0, 10**10)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 2_000_000  # the 1e10-step horizon is not preallocated (it would be 1 TB)
+    short = NonlinearQuadrotorEnv(X0, 2500)
+    env.reset()
+    short.reset()
+    u = [PARAMS.hover_thrust, 1e-3, -1e-3, 0.0]
+    for _ in range(2500):  # past two doublings of the history buffers
+        env.step(u)
+        short.step(u)
+    np.testing.assert_array_equal(env.state_history, short.state_history)
+    np.testing.assert_array_equal(env.control_history, short.control_history)
+    assert env.state_history.shape == (2501, 12)

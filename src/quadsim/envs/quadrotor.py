@@ -394,9 +394,12 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._w2_cmd = np.empty(self._n_rotors)
         self._w2_scratch = np.empty(self._n_rotors)
         self._w2_sat = np.empty(self._n_rotors)
-        self._states = np.empty((self._n_steps + 1, size))
-        self._controls = np.empty((self._n_steps, CONTROL_SIZE))
-        self._mu_log = np.empty((self._n_steps + 1, self._n_rotors))
+        # History buffers start small and double as an episode uses them (up to the horizon),
+        # so a long horizon costs memory only when flown.
+        capacity = min(self._n_steps, _INITIAL_CAPACITY)
+        self._states = np.empty((capacity + 1, size))
+        self._controls = np.empty((capacity, CONTROL_SIZE))
+        self._mu_log = np.empty((capacity + 1, self._n_rotors))
         self._figure = None
         self._begin_episode(x0, damage_profile)
         if self._observer is not None:
@@ -421,7 +424,7 @@ class NonlinearQuadrotorEnv(gym.Env):
         self._motor = motor
         self._spin = np.ascontiguousarray(allocator.rotor_spin, dtype=np.float64)
         self._omega0 = np.full(self._n_rotors, min(max(hover, motor.omega_min), motor.omega_max))
-        self._rotor_states = np.empty((self._n_steps + 1, self._n_rotors))
+        self._rotor_states = np.empty((min(self._n_steps, _INITIAL_CAPACITY) + 1, self._n_rotors))
         self._omega_cmd = np.empty(self._n_rotors)
         return np.array([motor.tau, motor.rate_max, inertia, 0.0])
 
@@ -575,6 +578,8 @@ class NonlinearQuadrotorEnv(gym.Env):
 
         if self._turbulence is not None:
             self._ext[6:9] = self._turbulence.next()
+        if k == self._controls.shape[0]:
+            self._grow()
         x_prev = self._states[k]
         out = self._states[k + 1]
         fast = self._fast_step
@@ -856,15 +861,28 @@ class NonlinearQuadrotorEnv(gym.Env):
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        """Rebuild the full-length buffers around the pickled rows (the rest uninitialised)."""
-        n = state["_n_steps"]
-        for name in (*self._HISTORY, "_controls"):
-            if name in state:
-                rows = state[name]
-                full = np.empty((n if name == "_controls" else n + 1, *rows.shape[1:]))
-                full[: rows.shape[0]] = rows
-                state[name] = full
+        """Rebuild the buffers around the pickled rows (they grow again as the episode goes on)."""
         self.__dict__.update(state)
+        self._resize(max(self._controls.shape[0], 1))
+
+    def _grow(self) -> None:
+        """Double the history buffers (up to the horizon); the rows used are kept."""
+        self._resize(min(2 * self._controls.shape[0], self._n_steps))
+
+    def _resize(self, capacity: int) -> None:
+        used = self._k + 1
+        for name in (*self._HISTORY, "_controls"):
+            if name in self.__dict__:
+                old = self.__dict__[name]
+                rows = capacity if name == "_controls" else capacity + 1
+                new = np.empty((rows, *old.shape[1:]))
+                keep = min(used if name != "_controls" else self._k, old.shape[0])
+                new[:keep] = old[:keep]
+                self.__dict__[name] = new
+
+
+_INITIAL_CAPACITY = 1024
+"""Steps of history an env holds before its buffers first double."""
 
 
 def _check_belief(
