@@ -317,7 +317,12 @@ class BatchQuadrotor:
         self._quaternion = check_choice(attitude, "attitude", ("euler", "quaternion")) == (
             "quaternion"
         )
-        x0_arr = self._check_states(x0, "x0")
+        try:
+            x0_arr = self._check_states(x0, "x0")
+        except MemoryError:
+            raise ValueError(
+                f"n_vehicles: {n} vehicles do not fit in memory (about 200 B each)"
+            ) from None
         method = Integrator(check_choice(integrator, "integrator", [m.value for m in Integrator]))
         self._dt = check_positive(dt, "dt")
         self._t0 = check_finite_real(t0, "t0")
@@ -638,7 +643,14 @@ class BatchQuadrotor:
         n_steps = check_nonnegative_int(n_steps, "n_steps")
         u3 = self._check_controls(u, "u", n_steps)
         shape = (n_steps + 1 if return_history else 0, self._n, self._x.shape[1])
-        history = np.empty(shape)
+        try:
+            history = np.empty(shape)
+        except MemoryError:
+            raise ValueError(
+                f"n_steps: a history of {n_steps} + 1 steps of {self._n} vehicles needs "
+                f"{8 * shape[0] * shape[1] * shape[2] / 1e9:.3g} GB; pass return_history=False "
+                "or fewer steps"
+            ) from None
         self._advance(u3, n_steps, history)
         return history if return_history else self._x.copy()
 

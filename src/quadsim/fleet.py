@@ -59,7 +59,8 @@ class Fleet:
     virtual : bool
         Whether commands are ``[T, tau]`` (else rotor speeds squared).
     callback : callable, optional
-        ``callback(event, snapshot)`` once per fired damage event.
+        ``callback(event, snapshot)`` once per fired damage event, when the step of every
+        vehicle is complete (a raising callback leaves the step taken).
     t0 : float
         Time at ``k = 0``, s.
     strategy : int
@@ -130,7 +131,11 @@ class Fleet:
         self.rotor_speed = np.zeros((n, self.n_rotors))
         self.ext = np.zeros((n, EXTERNAL_SIZE))
         self.k = np.zeros(n, dtype=np.int64)
-        self.paths = [RotorPath(self.n_rotors, callback, kernels, self.ext[i]) for i in range(n)]
+        # Damage callbacks run when the step is complete (as in the single env), in firing order.
+        self._callback = callback
+        self._pending: list[tuple[Any, Any]] = []
+        deferred = None if callback is None else self._defer
+        self.paths = [RotorPath(self.n_rotors, deferred, kernels, self.ext[i]) for i in range(n)]
         self.damage = np.empty((n, _kernels.DAMAGE_ROWS, self.n_rotors))
         self.active = np.zeros(n, dtype=bool)
         self.healthy = np.ones(n, dtype=bool)
@@ -152,6 +157,7 @@ class Fleet:
         single env draws it from its generator at reset); needed when the fleet has turbulence.
         """
         self.paths[index].reset(profile)
+        self._pending.clear()
         if self.belief_paths is not None:
             kind, value = self.belief
             believed = value if kind == "profile" else None
@@ -278,6 +284,9 @@ class Fleet:
             saturated[i] = flag == 1
         return healthy
 
+    def _defer(self, event: Any, snapshot: Any) -> None:
+        self._pending.append((event, snapshot))
+
     def rotor_commands(self) -> np.ndarray:
         """Return the held rotor commands: speeds squared, or clipped speeds (motor lag), rad/s."""
         if self.motor is None:
@@ -380,6 +389,10 @@ class Fleet:
         else:
             self.x[ok] = out[ok]
             self.k[ok] += 1
+        if self._pending:
+            pending, self._pending = self._pending, []
+            for event, snapshot in pending:
+                self._callback(event, snapshot)
         return {
             "status": status,
             "u_eff": u_eff,

@@ -60,6 +60,7 @@ __all__ = [
     "RewardFunction",
     "TerminationReason",
     "check_initial_state",
+    "check_seed",
     "read_sensors",
     "turbulence_episode_seed",
 ]
@@ -483,14 +484,7 @@ class NonlinearQuadrotorEnv(gym.Env):
             On a bad seed (not None or an int >= 0; bools refused), unknown option keys or bad
             values; everything is checked before anything changes (the env is left as it was).
         """
-        if seed is not None:
-            if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-                raise TypeError(
-                    f"seed must be None or an int >= 0, got {type(seed).__name__} {seed!r:.60}"
-                )
-            if seed < 0:
-                raise ValueError(f"seed must be None or an int >= 0, got {int(seed)!r}")
-            seed = int(seed)
+        seed = check_seed(seed)
         if options is not None and not isinstance(options, Mapping):
             raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
         options = {} if options is None else dict(options)
@@ -991,3 +985,16 @@ def read_sensors(
     if speeds is None:
         speeds = np.sqrt(np.maximum(command, 0.0))
     return observer.read(x, x_dot, speeds)
+
+
+def check_seed(seed: Any, name: str = "seed") -> int | None:
+    """Return ``seed`` as an int >= 0 (or ``None``); bools, floats, strings are refused."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+        raise TypeError(
+            f"{name} must be None or an int >= 0, got {type(seed).__name__} {seed!r:.60}"
+        )
+    if seed < 0:
+        raise ValueError(f"{name} must be None or an int >= 0, got {int(seed)!r}")
+    return int(seed)

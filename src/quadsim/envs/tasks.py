@@ -20,6 +20,7 @@ from quadsim.dynamics.quaternion import QUATERNION_STATE_SIZE, euler_state_to_qu
 from quadsim.envs.quadrotor import (
     NonlinearQuadrotorEnv,
     TerminationReason,
+    check_seed,
     turbulence_episode_seed,
 )
 from quadsim.params import QuadrotorParameters
@@ -292,6 +293,7 @@ class _TaskEnv(gym.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode from a start state drawn from :attr:`np_random`."""
+        seed = check_seed(seed)
         if options:
             raise ValueError(f"options: this task env takes none, got keys {sorted(options)}")
         super().reset(seed=seed)
@@ -323,9 +325,7 @@ class _TaskEnv(gym.Env):
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Advance one step; the reward is the sum of ``info["reward_terms"]``."""
-        a = np.asarray(action, dtype=np.float64)
-        if a.size != 4 or not np.isfinite(a).all():
-            raise ValueError(f"action must be 4 finite numbers in [-1, 1], got {action!r}")
+        a = as_finite_vector(action, "action", 4)
         sim_state, _, terminated, truncated, info = self._sim.step(self.action_to_virtual(a))
         state = self.euler_states(sim_state)
         if not terminated and self.outside_safe_set(state):
