@@ -132,8 +132,13 @@ def fly(scenario: Scenario, *, progress: Callable[[int], Any] | None = None) -> 
         omega_min=scenario.omega_min,
         omega_max=scenario.omega_max,
         params=scenario.params,
+        **scenario.vehicle,
     )
-    env.reset()
+    # The env draws everything random from the reset's seed: the turbulence table's, so that
+    # the file decides its series (0 where there is none).
+    aero = scenario.vehicle.get("aero")
+    turbulence = None if aero is None else aero.turbulence
+    env.reset(seed=0 if turbulence is None else turbulence.seed)
     termination = None
     chunk = 0
     for action in scenario.actions:
@@ -155,6 +160,7 @@ def fly(scenario: Scenario, *, progress: Callable[[int], Any] | None = None) -> 
         damage_profile=scenario.damage_profile,
         termination=termination,
         name=scenario.name,
+        extra={"vehicle": scenario.vehicle_record} if scenario.vehicle_record else None,
     )
 
 

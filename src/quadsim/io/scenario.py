@@ -36,15 +36,28 @@ from typing import Any, Literal
 
 import numpy as np
 
+from quadsim.aero import (
+    AeroOptions,
+    ConstantWind,
+    DrydenTurbulence,
+    GroundEffect,
+    Gust1Cosine,
+    QuadraticDrag,
+    RotationalDamping,
+    RotorDrag,
+)
 from quadsim.allocation import default_allocator
 from quadsim.damage import LANZON_M1_LOSS, LU_M1_50PCT_LOSS, WEAR_DEGRADATION_M3, DamageProfile
 from quadsim.damage.events import MotorEfficiencyDecay, RotorDamageEvent, RotorLossEvent
 from quadsim.damage.profile import check_event_rotor
-from quadsim.envs.quadrotor import ActionMode
+from quadsim.dynamics.quaternion import euler_state_to_quaternion_state
+from quadsim.envs.quadrotor import ActionMode, NonlinearQuadrotorEnv
 from quadsim.integrators import Integrator
 from quadsim.io.archive import check_regular_file
 from quadsim.io.paths import check_file_name
 from quadsim.params import QuadrotorParameters
+from quadsim.rotors import MotorLag
+from quadsim.saturation import SaturationStrategy
 from quadsim.state import CONTROL_SIZE, STATE_NAMES
 
 __all__ = [
@@ -68,6 +81,15 @@ DAMAGE_PRESETS: dict[str, DamageProfile | None] = {
 
 _EVENT_CLASSES = {"loss": RotorLossEvent, "damage": RotorDamageEvent, "decay": MotorEfficiencyDecay}
 _PARAM_NAMES = tuple(f.name for f in fields(QuadrotorParameters))
+_AERO_TERMS = {
+    "quadratic_drag": QuadraticDrag,
+    "rotor_drag": RotorDrag,
+    "rotational_damping": RotationalDamping,
+    "ground_effect": GroundEffect,
+    "gust": Gust1Cosine,
+    "turbulence": DrydenTurbulence,
+}
+"""The aerodynamic terms of a ``[vehicle.aero]`` table, each a table of its class's fields."""
 _ROTOR_LIMITS = ("omega_min", "omega_max")
 _DEFAULT_DURATION = 10.0  # s
 _DEFAULT_DT = 0.01  # s
@@ -162,6 +184,12 @@ class Scenario:
         (n_steps, 4) the command of each step.
     damage_profile : DamageProfile, optional
         Damage events, or None.
+    vehicle : dict
+        The vehicle's physics options (``attitude``, ``saturation``, ``detection_delay``,
+        ``motor``, ``rotor_inertia``, ``aero``) as :class:`~quadsim.NonlinearQuadrotorEnv`
+        keywords, built from the file's ``[vehicle]`` table; empty for the spec's vehicle.
+    vehicle_record : dict
+        That table as the file gave it (JSON data), for the flight log.
     """
 
     name: str
@@ -174,6 +202,8 @@ class Scenario:
     action_space: str
     actions: np.ndarray
     damage_profile: DamageProfile | None
+    vehicle: dict = dataclasses.field(default_factory=dict)
+    vehicle_record: dict = dataclasses.field(default_factory=dict)
 
     @property
     def n_steps(self) -> int:
@@ -244,6 +274,7 @@ def scenario_schema() -> type:
             msgspec.defstruct(f"{cls.__name__}Record", spec, tag_field="kind", tag=kind, **options)
         )
     event = functools.reduce(lambda a, b: a | b, events)
+    vehicle = _vehicle_schema(msgspec, options, text)
     return msgspec.defstruct(
         "ScenarioFile",
         [
@@ -257,9 +288,94 @@ def scenario_schema() -> type:
             ("action", action | None, None),
             ("events", Annotated[list[event], meta(max_length=DEFAULT_LIMITS.max_events)] | None,
              None),
+            ("vehicle", vehicle | None, None),
         ],
         **options,
     )  # fmt: skip
+
+
+def _term_struct(msgspec: Any, cls: type, options: dict) -> type:
+    """Return a struct of a physics dataclass's fields: tuples as 3 numbers, ints as ints."""
+    from typing import Annotated
+
+    three = Annotated[list[float], msgspec.Meta(min_length=3, max_length=3)]
+    spec = []
+    for f in fields(cls):
+        default = f.default
+        typ = three if isinstance(default, tuple) else int if type(default) is int else float
+        spec.append((f.name, typ | None, None))
+    return msgspec.defstruct(f"{cls.__name__}Table", spec, **options)
+
+
+def _vehicle_schema(msgspec: Any, options: dict, text: Any) -> type:
+    """Return the ``[vehicle]`` table's struct: the composed vehicle's physics options."""
+    from typing import Annotated
+
+    three = Annotated[list[float], msgspec.Meta(min_length=3, max_length=3)]
+    aero = msgspec.defstruct(
+        "AeroTable",
+        [
+            *((name, _term_struct(msgspec, cls, options) | None, None)
+              for name, cls in _AERO_TERMS.items()),
+            ("wind", three | None, None),
+        ],
+        **options,
+    )  # fmt: skip
+    return msgspec.defstruct(
+        "VehicleTable",
+        [
+            ("attitude", Literal["euler", "quaternion"] | None, None),
+            ("saturation", Literal[tuple(s.value for s in SaturationStrategy)] | None, None),
+            ("detection_delay", float | None, None),
+            ("rotor_inertia", float | None, None),
+            ("motor", _term_struct(msgspec, MotorLag, options) | None, None),
+            ("aero", aero | None, None),
+        ],
+        **options,
+    )
+
+
+def _build_vehicle(spec: Any, msgspec: Any, source: _Source) -> tuple[dict, dict]:
+    """Return the env keywords of a ``[vehicle]`` table (each value built by its class)."""
+    if spec is None:
+        return {}, {}
+    record = msgspec.to_builtins(spec)
+    record = _drop_none(record)
+    kwargs: dict[str, Any] = {}
+    for key in ("attitude", "saturation", "detection_delay", "rotor_inertia"):
+        if key in record:
+            kwargs[key] = record[key]
+    if "motor" in record:
+        kwargs["motor"] = _built(MotorLag, record["motor"], ("vehicle", "motor"), source)
+    if "aero" in record:
+        terms = {}
+        for name, cls in _AERO_TERMS.items():
+            if name in record["aero"]:
+                terms[name] = _built(cls, record["aero"][name], ("vehicle", "aero", name), source)
+        if "wind" in record["aero"]:
+            terms["wind"] = _built(
+                ConstantWind, {"velocity_ned": record["aero"]["wind"]}, ("vehicle", "aero", "wind"),
+                source,
+            )  # fmt: skip
+        kwargs["aero"] = AeroOptions(**terms)
+    return kwargs, record
+
+
+def _drop_none(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _drop_none(v) for k, v in value.items() if v is not None}
+    return value
+
+
+def _built(cls: type, values: dict, key: tuple, source: _Source) -> Any:
+    """``cls(**values)`` (tuples for lists), its own validation errors naming ``key``."""
+    args = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+    try:
+        return cls(**args)
+    except (TypeError, ValueError) as exc:
+        field = str(exc).split(" ", 1)[0]
+        where = (*key, field) if field in values else key
+        raise source.error(where, str(exc)) from exc
 
 
 # ---------------------------------------------------------------------- where values came from
@@ -818,6 +934,18 @@ def build_scenario(
         profile = DamageProfile(events) if events else None
     except (TypeError, ValueError) as exc:
         raise source.error(("events",), str(exc)) from exc
+    vehicle, record = _build_vehicle(spec.vehicle, msgspec, source)
+    if vehicle.get("attitude") == "quaternion":
+        x0 = euler_state_to_quaternion_state(x0)
+    if vehicle:
+        # The env's own checks of how the options combine, before anything flies.
+        try:
+            NonlinearQuadrotorEnv(
+                x0, 1, dt=dt, integrator=integrator, action_space=mode, params=params,
+                omega_min=omega_min, omega_max=omega_max, damage_profile=profile, **vehicle,
+            )  # fmt: skip
+        except (TypeError, ValueError) as exc:
+            raise source.error(("vehicle",), str(exc)) from exc
     return Scenario(
         name=name,
         params=params,
@@ -829,6 +957,8 @@ def build_scenario(
         action_space=mode,
         actions=rows,
         damage_profile=profile,
+        vehicle=vehicle,
+        vehicle_record=record,
     )
 
 
