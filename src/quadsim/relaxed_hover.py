@@ -12,16 +12,21 @@ given and the scale ``s`` unknown; ``[T, tau] = M f / k_T`` with the allocator's
 ``C = diag(c_p, c_q, c_r)`` the rotational damping, ``D = diag(kdx, kdy, kdz)`` the linear drag;
 ``n_g`` the unit vector along ``omega`` that points down, i.e. gravity seen in the body frame)::
 
-    tau - omega x (J omega) - C omega = 0                  rotational equilibrium (3)
+    tau - omega x (J omega + h) - C omega = 0              rotational equilibrium (3)
     g n_g - (T / m) e_z - D v / m - omega x v = 0           constant body velocity v (3)
     n_g . v = 0                                            no climb or sink (1)
+
+``h = -J_r Omega_net e_z`` is the propellers' angular momentum (rotor inertia ``J_r`` about
+the spin axis, ``Omega_i = sqrt(f_i / k_T)``, ``Omega_net = sum_i s_i Omega_i`` with the spin
+``s_i = +1`` CCW seen from above; :func:`quadsim.rotors.rotor_reaction_torque`), so
+``-omega x h = J_r Omega_net (q, -p, 0)``: the gyroscopic term of Mueller & D'Andrea's
+body-rate balance (IJRR 2016, eq. 4; ICRA 2014). With ``rotor_inertia = 0`` it vanishes.
 
 Seven equations in ``s``, ``omega`` (3) and ``v`` (3), solved by Newton iterations with a
 finite-difference Jacobian (NumPy only). ``R_eb n_g = e_z`` then fixes roll and pitch; yaw is
 free and grows at ``|omega|``. With no drag the vertical balance is ``T n_{g,z} = m g``.
 
-What the models here leave out, and so this solver too: propeller angular momentum (the
-``omega x h_rotors`` term of the paper), motor dynamics, and the lateral force of tilted rotors.
+Left out: motor dynamics (none at a steady state) and the lateral force of tilted rotors.
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from quadsim._validation import as_finite_vector, check_index
+from quadsim._validation import as_finite_vector, check_index, check_nonnegative
 from quadsim.aero import RotationalDamping
 from quadsim.frames import check_allocator
 from quadsim.params import QuadrotorParameters
@@ -155,14 +160,18 @@ def quad_relaxed_hover_ratios(allocator: Any, lost: Any, rho: float = 0.5) -> np
     return ratios
 
 
-def _residual(x, ratios, matrix, k_T, inertia, damp, drag, mass, g):
-    """Return the seven scaled equations of the module docstring at ``x = (s, omega, v)``."""
+def _residual(x, ratios, matrix, k_T, inertia, damp, drag, mass, g, momentum):
+    """Return the seven scaled equations of the module docstring at ``x = (s, omega, v)``.
+
+    ``momentum`` is ``J_r * sum_i s_i sqrt(ratios_i / k_T)``: ``J_r Omega_net`` per ``sqrt(s)``.
+    """
     s, omega, vel = x[0], x[1:4], x[4:7]
     virtual = matrix @ (s * ratios / k_T)
     thrust, torque = virtual[0], virtual[1:]
     spin = np.linalg.norm(omega)
     n_g = math.copysign(1.0, omega[2]) * omega / spin
-    rot = torque - np.cross(omega, inertia * omega) - damp * omega
+    gyro = momentum * math.sqrt(max(s, 0.0)) * np.array([omega[1], -omega[0], 0.0])
+    rot = torque - np.cross(omega, inertia * omega) - damp * omega + gyro
     trans = g * n_g - thrust / mass * np.array([0.0, 0.0, 1.0]) - drag * vel / mass
     trans -= np.cross(omega, vel)
     torque_scale = max(float(np.abs(torque).max()), float(np.abs(damp * omega).max()), 1e-300)
@@ -174,6 +183,8 @@ def solve_relaxed_hover(
     params: QuadrotorParameters,
     damping: RotationalDamping,
     thrust_ratios: Any,
+    *,
+    rotor_inertia: float = 0.0,
 ) -> RelaxedHover:
     """Solve for the relaxed-hover equilibrium with the given rotor thrust ratios.
 
@@ -188,6 +199,10 @@ def solve_relaxed_hover(
     thrust_ratios : array_like, shape (n,)
         Rotor thrusts up to one common scale (>= 0; 0 for lost rotors), for example
         :func:`quad_relaxed_hover_ratios`. Their yaw torque must not vanish.
+    rotor_inertia : float
+        Inertia of one propeller (with its motor's rotor) about its spin axis, kg*m^2 (>= 0;
+        an airframe's ``rotor_inertia``). It gives the gyroscopic torque of the spinning
+        propellers; 0 (the default) leaves it out.
 
     Returns
     -------
@@ -199,7 +214,7 @@ def solve_relaxed_hover(
         If ``params`` or ``damping`` is of the wrong type.
     ValueError
         If ``c_r`` is 0, the ratios have the wrong shape, a negative entry, no positive one,
-        or give no yaw torque.
+        or give no yaw torque, or ``rotor_inertia`` is negative or not finite.
     RuntimeError
         If the Newton iterations do not converge (no equilibrium near the start guess).
     """
@@ -216,8 +231,11 @@ def solve_relaxed_hover(
     ratios = as_finite_vector(thrust_ratios, "thrust_ratios", n)
     if np.any(ratios < 0.0) or not np.any(ratios > 0.0):
         raise ValueError(f"thrust_ratios must be >= 0 with one > 0, got {ratios.tolist()!r}")
+    j_rotor = check_nonnegative(rotor_inertia, "rotor_inertia")
     matrix = np.asarray(allocator.matrix, dtype=np.float64)
     k_T = float(allocator.k_T)
+    spins = np.asarray(allocator.rotor_spin, dtype=np.float64)
+    momentum = j_rotor * float(spins @ np.sqrt(ratios / k_T))
     unit = matrix @ (ratios / k_T)
     if unit[0] <= 0.0:
         raise ValueError(f"thrust_ratios give no upward thrust, got {ratios.tolist()!r}")
@@ -233,12 +251,16 @@ def solve_relaxed_hover(
     s0 = mass * g / unit[0]
     tau = unit[1:] * s0
     r0 = tau[2] / damp[2]
+    h0 = momentum * math.sqrt(s0)
     coupling = np.array(
-        [[damp[0], (inertia[2] - inertia[1]) * r0], [(inertia[0] - inertia[2]) * r0, damp[1]]]
+        [
+            [damp[0], (inertia[2] - inertia[1]) * r0 - h0],
+            [(inertia[0] - inertia[2]) * r0 + h0, damp[1]],
+        ]
     )
     pq0 = np.linalg.lstsq(coupling, tau[:2], rcond=None)[0]
     x = np.array([s0, pq0[0], pq0[1], r0, 0.0, 0.0, 0.0])
-    args = (ratios, matrix, k_T, inertia, damp, drag, mass, g)
+    args = (ratios, matrix, k_T, inertia, damp, drag, mass, g, momentum)
     res = _residual(x, *args)
     for _ in range(_MAX_ITERATIONS):
         if np.abs(res).max() < _TOLERANCE:

@@ -5,12 +5,21 @@ import math
 import numpy as np
 import pytest
 
-from quadsim import AeroOptions, ExtendedQuadrotor, RotationalDamping, load_airframe
+from quadsim import (
+    AeroOptions,
+    ExtendedQuadrotor,
+    RotationalDamping,
+    XConfigAllocator,
+    load_airframe,
+)
 from quadsim.frames import multirotor_frame
 from quadsim.relaxed_hover import quad_relaxed_hover_ratios, solve_relaxed_hover
+from quadsim.rotors import MotorLag
 
 GAMMA = 2.75e-3
 KAPPA = 1.69e-2
+J_ROTOR = 1.5e-5  # kg m^2, the paper's propeller inertia
+K_T = 6.41e-6  # N/(rad/s)^2, the paper's thrust coefficient
 
 
 @pytest.fixture(scope="module")
@@ -19,6 +28,11 @@ def vehicle():
     # Their vehicle is a '+' frame; only kappa = k_M / k_T enters the forces (k_T sets speeds).
     alloc = multirotor_frame("quad_plus", arm_length=0.17, k_T=1e-5, k_M=KAPPA * 1e-5)
     return params, alloc
+
+
+def paper_frame():
+    """Their '+' frame with their thrust coefficient (it sets the propeller speeds)."""
+    return multirotor_frame("quad_plus", arm_length=0.17, k_T=K_T, k_M=KAPPA * K_T)
 
 
 def closed_form(params, rho):
@@ -69,19 +83,104 @@ def test_opposing_pair_lost_closed_form(vehicle):
 def test_published_figures_of_mueller_dandrea(vehicle):
     """Their rho = 0.5 case: r ~ 18.8 rad/s, n ~ (0, 0.27, 0.96), f1 = f3 ~ 2.04 N (1.23 N nominal).
 
-    Yaw rate, f1 and n_z agree within 2 %; the in-plane part of n (0.21 here against their
-    0.27) does not: their model has the propellers' angular momentum, ours does not.
+    With their propeller inertia (1.5e-5 kg m^2) and thrust coefficient (6.41e-6 N/(rad/s)^2,
+    which sets the propeller speeds and so their angular momentum) every figure agrees within
+    2 %; without the propellers' momentum the in-plane part of n is 0.21, 23 % short.
     """
-    params, alloc = vehicle
-    eq = solve_relaxed_hover(
-        alloc, params, RotationalDamping(c_p=0.0, c_q=0.0, c_r=GAMMA),
-        quad_relaxed_hover_ratios(alloc, 3, 0.5),
-    )  # fmt: skip
+    params, _ = vehicle
+    alloc = paper_frame()
+    damping = RotationalDamping(c_p=0.0, c_q=0.0, c_r=GAMMA)
+    ratios = quad_relaxed_hover_ratios(alloc, 3, 0.5)
+    eq = solve_relaxed_hover(alloc, params, damping, ratios, rotor_inertia=J_ROTOR)
     assert eq.yaw_rate == pytest.approx(18.8, rel=0.02)
     assert eq.rotor_thrusts[0] == pytest.approx(2.04, rel=0.02)
+    assert eq.rotor_thrusts[1] == eq.rotor_thrusts[0]
     assert -eq.axis_up[2] == pytest.approx(0.96, rel=0.02)
+    # PX4 '+': the axis leans toward M3 (front), the rotor opposite the lost one, as the
+    # paper's n leans toward its rotor 2.
+    assert eq.axis_up[0] == pytest.approx(0.27, rel=0.02)
+    assert abs(eq.axis_up[1]) < 1e-9
     assert params.m * params.g / 4 == pytest.approx(1.23, rel=0.01)
-    assert math.hypot(*eq.axis_up[:2]) == pytest.approx(0.212, abs=0.005)
+    without = solve_relaxed_hover(alloc, params, damping, ratios)
+    assert math.hypot(*without.axis_up[:2]) == pytest.approx(0.212, abs=0.005)
+
+
+def test_propeller_momentum_against_a_one_dimensional_root(vehicle):
+    """The '+' quad's balance with the propellers' momentum, solved as one equation in f1.
+
+    Pitch balance (PX4 '+', rotor M4 lost): ``l rho f1 = P ((J_z - J_x) r - J_r W)`` with the
+    net propeller speed ``W = (2 - sqrt(rho)) sqrt(f1 / k_T)`` (the pair spins against the
+    yaw rate), ``r = kappa (2 - rho) f1 / gamma`` and ``(2 + rho) f1 r / |omega| = m g``:
+    bisection on f1, independent of the solver's Newton iterations in seven unknowns.
+    """
+    params, _ = vehicle
+    alloc = paper_frame()
+    damping = RotationalDamping(c_r=GAMMA)
+    for rho in (0.3, 0.5, 0.8):
+        eq = solve_relaxed_hover(
+            alloc, params, damping, quad_relaxed_hover_ratios(alloc, 3, rho),
+            rotor_inertia=J_ROTOR,
+        )  # fmt: skip
+
+        def rates(f1, rho=rho):
+            r = KAPPA * (2 - rho) * f1 / GAMMA
+            w = (2 - math.sqrt(rho)) * math.sqrt(f1 / K_T)
+            return r, 0.17 * rho * f1 / ((params.Jz - params.Jx) * r - J_ROTOR * w)
+
+        def vertical(f1, rho=rho):
+            r, p = rates(f1)
+            return (2 + rho) * f1 * r / math.hypot(r, p) - params.m * params.g
+
+        low, high = 1.0, 4.0
+        for _ in range(200):
+            mid = 0.5 * (low + high)
+            low, high = (mid, high) if vertical(mid) < 0 else (low, mid)
+        f1 = 0.5 * (low + high)
+        r, p = rates(f1)
+        assert eq.rotor_thrusts[0] == pytest.approx(f1, rel=1e-10)
+        assert eq.yaw_rate == pytest.approx(r, rel=1e-10)
+        assert abs(eq.body_rates[0]) == pytest.approx(p, rel=1e-9)
+
+
+def test_rotor_inertia_is_validated(vehicle):
+    params, alloc = vehicle
+    ratios = quad_relaxed_hover_ratios(alloc, 3, 0.5)
+    for bad in (-1e-5, math.nan, math.inf):
+        with pytest.raises(ValueError, match="rotor_inertia"):
+            solve_relaxed_hover(alloc, params, RotationalDamping(c_r=GAMMA), ratios,
+                                rotor_inertia=bad)  # fmt: skip
+
+
+def test_equilibrium_with_propeller_momentum_flies_open_loop_in_the_full_model(vehicle):
+    """The paper's vehicle on an X frame, rotor M1 lost, in ExtendedQuadrotor with motor lag
+    (15 ms), rotor inertia 1.5e-5 kg m^2 and yaw drag, commanded the solution's rotor speeds.
+
+    Over 2 s the body rates, roll and pitch (the thrust axis) and the altitude stay at the
+    solution to 1e-9. The equilibrium solved without the propellers' momentum is not one in
+    this model: flown the same way its rates move by more than 1 rad/s within the 2 s.
+    """
+    params, _ = vehicle
+    alloc = XConfigAllocator(k_T=K_T, k_M=KAPPA * K_T, arm_length=0.17)
+    damping = RotationalDamping(c_r=GAMMA)
+    ratios = quad_relaxed_hover_ratios(alloc, 0, 0.5)
+    drift = []
+    for inertia in (J_ROTOR, 0.0):
+        eq = solve_relaxed_hover(alloc, params, damping, ratios, rotor_inertia=inertia)
+        speeds = np.sqrt(eq.omega_squared)
+        model = ExtendedQuadrotor(
+            eq.initial_state(), dt=0.002, params=params,
+            aero=AeroOptions(rotational_damping=damping),
+            motor=MotorLag(tau=0.015, omega_max=770.0), command="omega", allocator=alloc,
+            rotor_inertia=J_ROTOR, rotor_speed0=speeds,
+        )  # fmt: skip
+        states = np.array([model.run_step(speeds) for _ in range(1000)])
+        drift.append(np.abs(states[:, 9:12] - eq.body_rates).max())
+        if inertia:
+            assert drift[0] < 1e-9
+            np.testing.assert_allclose(states[:, 6:8], np.broadcast_to(eq.roll_pitch, (1000, 2)),
+                                       atol=1e-9)  # fmt: skip
+            assert np.abs(states[:, 2]).max() < 1e-9
+    assert drift[1] > 1.0
 
 
 def fly(params, alloc, damping, x0, command, dt, steps):
