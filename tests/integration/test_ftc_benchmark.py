@@ -12,12 +12,16 @@ def test_quick_benchmark_records_the_table(tmp_path, capsys):
     code = main([*argv, "--out", str(tmp_path / "out"), "--record", str(doc)])
     out = capsys.readouterr().out
     assert code == ExitCode.OK
-    assert "| rotor_loss_0ms | ftc | altitude loss |" in out
+    assert "| rotor_loss_0ms | ftc | altitude error |" in out
+    assert "| rotor_loss_fdi | ftc | altitude error |" in out
     text = doc.read_text(encoding="utf-8")
     assert text.startswith("# Title\n\nkept text\n")
     assert "Made by `quadsim benchmark-ftc --quick --controllers cascade,ftc`" in text
     figures = sorted(p.name for p in (tmp_path / "out").glob("*.png"))
-    assert figures == ["hover.png", "lee_helix.png", "loss50_hover.png", "rotor_loss_0ms.png"]
+    assert figures == [
+        "hover.png", "lee_helix.png", "loss50_hover.png", "rotor_loss_0ms.png",
+        "rotor_loss_fdi.png",
+    ]  # fmt: skip
     # A second run replaces the recorded table instead of appending another.
     assert (
         main([*argv, "--no-figures", "-q", "--out", str(tmp_path / "o2"), "--record", str(doc)])

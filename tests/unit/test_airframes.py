@@ -5,7 +5,13 @@ import numpy as np
 import pytest
 
 from quadsim import BatchQuadrotor, NonlinearQuadrotor, NonlinearQuadrotorEnv, QuadrotorParameters
-from quadsim.airframes import DEFAULT_OMEGA_MAX, Airframe, available_airframes, load_airframe
+from quadsim.airframes import (
+    DEFAULT_OMEGA_MAX,
+    Airframe,
+    available_airframes,
+    load_airframe,
+    rotor_defaults,
+)
 from quadsim.allocation import XConfigAllocator
 
 PARAM_FIELDS = {f.name for f in dataclasses.fields(QuadrotorParameters)}
@@ -53,9 +59,13 @@ def test_bebop2_and_mueller_dandrea_figures_are_the_literatures():
         1.5e-5,
         2.75e-3,
     )
-    assert md.k_T is None
+    # The thrust coefficient and the 3.8 N running-thrust limit of the ICRA 2014 paper.
+    assert (md.k_T, md.k_M, md.omega_max) == (6.41e-6, 1.08329e-7, 770.0)
+    assert md.k_T * md.omega_max**2 == pytest.approx(3.8, rel=1e-3)
+    assert md.allocator() == XConfigAllocator(k_T=6.41e-6, k_M=1.08329e-7, arm_length=0.17)
+    ratio_only = dataclasses.replace(md, k_T=None, k_M=None)
     with pytest.raises(ValueError, match="no k_T"):
-        md.allocator()
+        ratio_only.allocator()
 
 
 def test_crazyflie_coefficients_are_the_rpm_figures_converted():
@@ -154,11 +164,17 @@ def test_rotor_path_defaults_come_from_the_airframe():
     batch = BatchQuadrotor(2, np.zeros(12), command="rotor", airframe="crazyflie2")
     np.testing.assert_allclose(batch.step(hover_w2), np.zeros((2, 12)), atol=1e-12)
     # Without a k_T the spec's coefficients are used with the preset's arm length.
+    md = load_airframe("mueller_dandrea")
+    ratio_only = dataclasses.replace(md, k_T=None, k_M=None, omega_max=None)
+    assert rotor_defaults(md.params, ratio_only) == (
+        XConfigAllocator(arm_length=0.17),
+        DEFAULT_OMEGA_MAX,
+    )
     mueller = NonlinearQuadrotorEnv(
         np.zeros(12), 5, action_space="rotor", airframe="mueller_dandrea"
     )
-    assert mueller.allocator == XConfigAllocator(arm_length=0.17)
-    assert mueller.omega_bounds == (0.0, DEFAULT_OMEGA_MAX)
+    assert mueller.allocator == md.allocator()
+    assert mueller.omega_bounds == (0.0, 770.0)
     # Without an airframe nothing changes.
     assert NonlinearQuadrotorEnv(np.zeros(12), 5).omega_bounds == (0.0, 1000.0)
 

@@ -14,8 +14,8 @@ from quadsim.control import (
     linearize,
 )
 from quadsim.control.indi import second_order_filter
-from quadsim.rotors import motor_speed_at
-from quadsim.scenarios.runner import ControllerSpec, motor_speeds, simulate
+from quadsim.rotors import MotorLag, rotor_reaction_torque
+from quadsim.scenarios.runner import ControllerSpec, simulate
 from quadsim.scenarios.vehicles import lee_vehicle, mueller_vehicle
 
 RNG = np.random.default_rng(7)
@@ -98,11 +98,31 @@ def test_second_order_filter_matches_step_response():
     np.testing.assert_allclose(x[0], y, atol=1e-12)
 
 
-def test_runner_motor_lag_is_the_rotor_module_closed_form():
-    w0, wc = RNG.uniform(0, 1000, size=(2, 6))
-    ours = motor_speeds(w0, wc, 0.004, 0.03)
-    theirs = [motor_speed_at(a, b, 0.004, 0.03, np.inf) for a, b in zip(w0, wc, strict=True)]
-    np.testing.assert_allclose(ours, theirs, rtol=1e-14)
+def test_runner_flies_the_library_env_bit_for_bit():
+    """The runner's plant is NonlinearQuadrotorEnv: its commands replayed there give its states."""
+    from quadsim import NonlinearQuadrotorEnv
+    from quadsim.control.reference import hover_reference
+    from quadsim.scenarios import make_controller
+
+    vehicle = mueller_vehicle()
+    x0 = np.zeros((1, 12))
+    x0[0, 2] = -10.0
+    profile = DamageProfile([RotorLossEvent(0.101, 2)])  # inside a step: split there
+    res = simulate(
+        vehicle, make_controller("ftc", vehicle), lambda t: hover_reference(t, (0, 0, -10)),
+        x0, 0.3, 0.002, profiles=[profile], detection_delay=0.01,
+    )  # fmt: skip
+    env = NonlinearQuadrotorEnv(
+        x0[0], 150, dt=0.002, action_space="rotor", allocator=vehicle.allocator,
+        omega_max=vehicle.omega_max, params=vehicle.params, aero=vehicle.aero,
+        motor=MotorLag(tau=vehicle.motor_tau, omega_max=vehicle.omega_max),
+        rotor_inertia=vehicle.rotor_inertia, damage_profile=profile,
+    )  # fmt: skip
+    env.reset()
+    for k in range(150):
+        obs, *_ = env.step(res.omega_sq[k, 0])
+        assert obs.tobytes() == res.states[k + 1, 0].tobytes(), k
+    assert vehicle.rotor_inertia == 1.5e-5 and vehicle.motor_tau == 0.015
 
 
 def test_relaxed_hover_of_the_ftc_vehicle_is_an_equilibrium_of_the_model():
@@ -119,22 +139,27 @@ def test_relaxed_hover_of_the_ftc_vehicle_is_an_equilibrium_of_the_model():
     params = vehicle.params
     damping = RotationalDamping(c_r=vehicle.yaw_damping)
     ratios = quad_relaxed_hover_ratios(vehicle.allocator, 3, 0.5)
-    eq = solve_relaxed_hover(vehicle.allocator, params, damping, ratios)
-    # In the setting of Mueller & D'Andrea (yaw rate about 18.8 rad/s there).
+    eq = solve_relaxed_hover(
+        vehicle.allocator, params, damping, ratios, rotor_inertia=vehicle.rotor_inertia
+    )
+    # Mueller & D'Andrea's vehicle: 18.8 rad/s of yaw.
     # Rotor 3 (M4) lost: rotor 2 (M3) is opposite, rotors 0 and 1 (M1, M2) the neighbours.
     assert eq.rotor_thrusts[3] == 0.0
     assert eq.rotor_thrusts[0] == pytest.approx(eq.rotor_thrusts[1], rel=1e-12)
     assert eq.rotor_thrusts[2] == pytest.approx(0.5 * eq.rotor_thrusts[0], rel=1e-12)
-    assert 15.0 < abs(eq.body_rates[2]) < 22.0
-    # The model with these rotor thrusts at this spin: no angular acceleration (the solver's
-    # translational balance includes the linear drag of the circling centre of mass).
+    assert abs(eq.body_rates[2]) == pytest.approx(18.8, rel=0.01)
+    # The model with these rotor thrusts at this spin: no angular acceleration, with the
+    # propellers' gyroscopic torque of quadsim.rotors added to the rigid body's.
     wrench = vehicle.allocator.matrix @ (eq.rotor_thrusts / vehicle.allocator.k_T)
     x = np.zeros(12)
     x[9:12] = eq.body_rates
 
     aero = AeroOptions(rotational_damping=RotationalDamping(c_r=vehicle.yaw_damping)).as_array()
     dx = extended_ode_6dof(x, wrench, 0.0, params, aero)
-    np.testing.assert_allclose(dx[9:12], 0.0, atol=1e-9)
+    net = vehicle.allocator.rotor_spin @ np.sqrt(eq.omega_squared)
+    gyro = np.array(rotor_reaction_torque(*eq.body_rates[:2], net, 0.0, vehicle.rotor_inertia))
+    np.testing.assert_allclose(dx[9:12] + gyro / params.inertia, 0.0, atol=1e-9)
+    assert np.abs(gyro / params.inertia).max() > 1.0  # the propellers' term is not small
     np.testing.assert_allclose(np.cross(eq.axis_up, eq.body_rates), 0.0, atol=1e-9)
     # The FTC holds exactly this axis for a loss of M4.
     np.testing.assert_array_equal(make_controller("ftc", vehicle).gains.axes[3], eq.axis_up)
@@ -184,8 +209,11 @@ def test_nmpc_tracks_a_step_quickly():
     np.testing.assert_allclose(final, [1.0, 1.0, -11.0], atol=0.05)
 
 
-def test_ftc_survives_complete_rotor_loss_at_hover():
-    """Complete loss of each rotor at hover, detected at once: altitude loss < 1 m."""
+@pytest.mark.parametrize("delay", [0.0, 0.05])
+def test_ftc_survives_complete_rotor_loss_at_hover(delay):
+    """Each rotor lost at hover, declared 0 or 50 ms later, with the propellers' momentum, motor
+    lag and yaw drag of Mueller & D'Andrea's vehicle: altitude within 1 m, the relaxed hover's
+    spin reached (18.8 rad/s within 5 %), position within 0.5 m."""
     from quadsim.control import FTCGains, declare_rotor_loss, ftc_control, ftc_init
     from quadsim.control.cascade import CascadeGains
     from quadsim.control.reference import hover_reference
@@ -198,6 +226,7 @@ def test_ftc_survives_complete_rotor_loss_at_hover():
         vehicle.omega_max,
         (0.0, 0.0, vehicle.yaw_damping),
         vehicle.params,
+        rotor_inertia=vehicle.rotor_inertia,
     )
     spec = ControllerSpec(
         "ftc", ftc_control, gains, ftc_init, output="rotor", on_rotor_loss=declare_rotor_loss
@@ -206,11 +235,12 @@ def test_ftc_survives_complete_rotor_loss_at_hover():
     x0[:, 2] = -10.0
     profiles = [DamageProfile([RotorLossEvent(0.5, i)]) for i in range(4)]
     res = simulate(
-        vehicle, spec, lambda t: hover_reference(t, (0, 0, -10)), x0, 3.0, dt,
-        profiles=profiles, detection_delay=0.0,
+        vehicle, spec, lambda t: hover_reference(t, (0, 0, -10)), x0, 4.0, dt,
+        profiles=profiles, detection_delay=delay,
     )  # fmt: skip
     assert not res.failed.any()
-    altitude_loss = (res.states[:, :, 2] + 10.0).max(axis=0)
-    assert (altitude_loss < 1.0).all(), altitude_loss
+    altitude_error = np.abs(res.states[:, :, 2] + 10.0).max(axis=0)
+    assert (altitude_error < 1.0).all(), altitude_error
     spin = np.abs(res.states[-1, :, 11])
-    assert ((spin > 10.0) & (spin < 30.0)).all(), spin
+    np.testing.assert_allclose(spin, 18.8, rtol=0.05)
+    assert np.abs(res.states[-1, :, 0:2]).max() < 0.5

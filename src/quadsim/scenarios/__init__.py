@@ -1,11 +1,13 @@
 """Closed-loop scenarios: vehicles, the batch runner and the fault-tolerant-control suite."""
 
-from quadsim.scenarios.runner import ControllerSpec, SimulationResult, motor_speeds, simulate
+from quadsim.scenarios.runner import ControllerSpec, SimulationResult, simulate, vehicle_env
 from quadsim.scenarios.suite import (
     CONTROLLERS,
     QUICK_SCENARIOS,
     SCENARIOS,
+    SENSORS,
     Scenario,
+    detector_for,
     make_controller,
     run_benchmark,
 )
@@ -15,16 +17,18 @@ __all__ = [
     "CONTROLLERS",
     "QUICK_SCENARIOS",
     "SCENARIOS",
+    "SENSORS",
     "VEHICLES",
     "ControllerSpec",
     "Scenario",
     "SimulationResult",
     "Vehicle",
+    "detector_for",
     "lee_vehicle",
     "make_controller",
-    "motor_speeds",
     "mueller_vehicle",
     "run_benchmark",
     "simulate",
     "spec_vehicle",
+    "vehicle_env",
 ]

@@ -1,25 +1,24 @@
-r"""Closed-loop simulation of a batch of vehicles: controller, rotors, damage and the model.
+r"""Closed-loop simulation of a batch of vehicles: controller, detector and the library's vehicle.
 
-One control step of length ``dt`` (zero-order hold of the command):
+The vehicles are the library's own: a :class:`~quadsim.envs.vector.NonlinearQuadrotorVectorEnv`
+(one sub-env per vehicle, each bit for bit a :class:`~quadsim.NonlinearQuadrotorEnv`) with the
+vehicle's motor lag (:class:`~quadsim.rotors.MotorLag`), rotor inertia (gyroscopic and
+rotor-acceleration torques), aerodynamic terms (yaw drag) and the damage profile of each
+vehicle; damage events take effect at their exact times (the env splits a step there). There is
+no integrator here. One control step of length ``dt`` (zero-order hold of the command):
 
-1. fire the damage events due (one :class:`~quadsim.RotorDamageManager` per vehicle) and read
-   the effectiveness ``mu`` at the step's start (held over the step);
-2. on fault detection (the first rotor-loss event plus the scenario's detection delay), tell a
-   fault-tolerant controller which rotor is lost;
-3. the controller gives a virtual command (mapped to rotor speeds squared by
+1. a fault-tolerant controller is told of a rotor loss: by the oracle (the first
+   :class:`~quadsim.RotorLossEvent` plus the scenario's detection delay), or by a fault
+   detector that sees only the vehicle's sensors (``detector``);
+2. the controller gives a virtual command (mapped to rotor speeds squared by
    :func:`quadsim.control.virtual_to_rotor`) or rotor speeds squared directly, clipped to the
    rotor range;
-4. the rotor speeds follow their commands with the first-order lag ``Omega(t) = Omega_c +
-   (Omega_0 - Omega_c) exp(-t / tau)`` (the exact solution, evaluated at every RK4 stage time;
-   :func:`quadsim.rotors.motor_speed_at` without a rate limit);
-5. the state advances by one RK4 step (:func:`quadsim.rk4_step`) of
-   :func:`quadsim.extended_ode_6dof` (the spec's model plus the vehicle's aerodynamic terms)
-   with ``[T, tau] = M (mu Omega(t)^2)``.
+3. the env advances every vehicle by ``dt`` with the rotor commands.
 
-A vehicle whose state turns non-finite or reaches ``|cos theta| < 1e-3`` (the Euler model's
-singularity) is stopped and marked failed; its state is held from then on. A vehicle with
-``ideal_wrench`` takes the virtual command as it is (steps 3-4 skipped; ``mu`` still applies
-per rotor through the allocator's inverse).
+A vehicle whose env terminates (non-finite state or the Euler model's gimbal lock) is marked
+failed; its state is held from then on. A vehicle with ``ideal_wrench`` takes the virtual
+command as it is: it is flown by the spec's model (:class:`~quadsim.NonlinearQuadrotor`,
+one per vehicle), whose input is ``[T, tau]``.
 """
 
 from __future__ import annotations
@@ -28,16 +27,19 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
+import numba
 import numpy as np
 
-from quadsim.aero import extended_ode_6dof
 from quadsim.control.mixing import virtual_to_rotor
 from quadsim.control.reference import Reference
-from quadsim.damage import DamageProfile, RotorDamageManager, RotorLossEvent
-from quadsim.integrators import rk4_step
+from quadsim.damage import DamageProfile, RotorLossEvent
+from quadsim.envs.vector import NonlinearQuadrotorVectorEnv
+from quadsim.errors import SimulationError
+from quadsim.model import NonlinearQuadrotor
 from quadsim.scenarios.vehicles import Vehicle
+from quadsim.sensors import Imu, RotorSpeedSensor
 
-__all__ = ["ControllerSpec", "SimulationResult", "motor_speeds", "simulate"]
+__all__ = ["ControllerSpec", "SimulationResult", "simulate"]
 
 
 @dataclass(frozen=True)
@@ -88,11 +90,16 @@ class SimulationResult(NamedTuple):
     omega_sq : numpy.ndarray
         Commanded rotor speeds squared, ``(K, N, 4)``, (rad/s)^2.
     mu : numpy.ndarray
-        Rotor effectiveness over each step, ``(K, N, 4)``.
+        Rotor effectiveness at the end of each step, ``(K, N, 4)``.
     failed : numpy.ndarray
-        ``(N,)`` bool: the vehicle's state turned non-finite or reached the Euler singularity.
+        ``(N,)`` bool: the vehicle's env terminated (non-finite state or gimbal lock).
     detection_time : numpy.ndarray
         ``(N,)``, s: when the rotor loss was declared to the controller (NaN: never).
+    rotor_speed : numpy.ndarray
+        ``(K + 1, N, 4)``, rad/s: the rotor speeds (the commands' square roots where the
+        rotors follow at once).
+    declared_rotor : numpy.ndarray
+        ``(N,)`` int: the rotor declared lost (-1: none).
     """
 
     time: np.ndarray
@@ -102,16 +109,8 @@ class SimulationResult(NamedTuple):
     mu: np.ndarray
     failed: np.ndarray
     detection_time: np.ndarray
-
-
-def motor_speeds(omega0: np.ndarray, omega_cmd: np.ndarray, elapsed: float, tau: float | None):
-    """Rotor speeds ``elapsed`` s after ``omega0`` with ``omega_cmd`` held (rad/s, any shape).
-
-    The exact first-order response without a rate limit; ``tau = None`` is an ideal rotor.
-    """
-    if tau is None:
-        return omega_cmd
-    return omega_cmd + (omega0 - omega_cmd) * np.exp(-elapsed / tau)
+    rotor_speed: np.ndarray
+    declared_rotor: np.ndarray
 
 
 def _loss_of(profile: DamageProfile | None) -> tuple[float, int] | None:
@@ -126,6 +125,75 @@ def _stack_reference(refs: list[Reference]) -> Reference:
     return Reference(*(np.stack(parts) for parts in zip(*refs, strict=True)))
 
 
+class _WrenchPlant:
+    """``N`` spec models (:class:`~quadsim.NonlinearQuadrotor`) stepped with ``[T, tau]`` as is.
+
+    The ideal-wrench vehicle (Lee et al.'s simulation applies the commanded thrust and moment),
+    with the vector env's ``reset``/``step`` interface that :func:`simulate` uses.
+    """
+
+    def __init__(self, vehicle: Vehicle, n: int, dt: float) -> None:
+        self._vehicle, self._n, self._dt = vehicle, n, dt
+        self._models: list[NonlinearQuadrotor] = []
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        states = np.asarray(options["initial_state"])
+        self._models = [
+            NonlinearQuadrotor(states[i], dt=self._dt, params=self._vehicle.params)
+            for i in range(self._n)
+        ]
+        self._alive = np.ones(self._n, dtype=bool)
+        return states.copy(), {}
+
+    def step(self, actions: np.ndarray):
+        obs = np.empty((self._n, 12))
+        terminated = np.zeros(self._n, dtype=bool)
+        for i, model in enumerate(self._models):
+            if self._alive[i]:
+                try:
+                    obs[i] = model.run_step(actions[i])
+                    continue
+                except SimulationError:
+                    self._alive[i] = False
+                    terminated[i] = True
+            obs[i] = model.current_state
+        return obs, np.zeros(self._n), terminated, np.zeros(self._n, dtype=bool), {}
+
+
+def vehicle_env(vehicle: Vehicle, n: int, x0: np.ndarray, steps: int, dt: float) -> Any:
+    """Return the library plant that flies ``n`` copies of ``vehicle`` (every term of it on).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+    n : int
+        Number of vehicles.
+    x0 : numpy.ndarray
+        An initial state, (12,) (each flight resets to its own).
+    steps : int
+        Episode length, steps.
+    dt : float
+        Step, s.
+
+    Returns
+    -------
+    NonlinearQuadrotorVectorEnv
+        Rotor actions (speeds squared), with the vehicle's motor lag, rotor inertia and
+        aerodynamic terms. For an ``ideal_wrench`` vehicle, ``n`` spec models
+        (:class:`~quadsim.NonlinearQuadrotor`) behind the same ``reset``/``step`` interface,
+        taking ``[T, tau]`` as it is.
+    """
+    if vehicle.ideal_wrench:
+        return _WrenchPlant(vehicle, n, dt)
+    aero = vehicle.aero if vehicle.aero.any_on else None
+    return NonlinearQuadrotorVectorEnv(
+        n, initial_state=x0, number_time_steps=steps, dt=dt, action_space="rotor",
+        allocator=vehicle.allocator, omega_max=vehicle.omega_max, params=vehicle.params,
+        aero=aero, motor=vehicle.motor, rotor_inertia=vehicle.rotor_inertia,
+    )  # fmt: skip
+
+
 def simulate(
     vehicle: Vehicle,
     controller: ControllerSpec,
@@ -136,6 +204,8 @@ def simulate(
     *,
     profiles: list[DamageProfile | None] | None = None,
     detection_delay: float | None = None,
+    detector: Any = None,
+    seed: int = 0,
 ) -> SimulationResult:
     """Fly ``N`` vehicles in closed loop (see the module docstring for one step).
 
@@ -156,35 +226,72 @@ def simulate(
         One damage profile per vehicle (``None``: no damage).
     detection_delay : float, optional
         Delay, s, after the first :class:`~quadsim.RotorLossEvent` at which a fault-tolerant
-        controller is told which rotor is lost; ``None``: never told.
+        controller is told which rotor is lost; ``None``: never told by the oracle.
+    detector : RotorFaultDetector, optional
+        A fault detector for ``N`` vehicles (:class:`quadsim.control.fdi.RotorFaultDetector`):
+        the controller is told what it declares instead of the oracle (then
+        ``detection_delay`` must be ``None``). It reads, every step, an IMU
+        (:class:`quadsim.sensors.Imu` of the detector's ``imu_spec``: the gyro at the step
+        and the specific force over it, from the midpoint of the step and its velocity
+        change) and rotor-speed sensors (:class:`quadsim.sensors.RotorSpeedSensor`), one of
+        each per vehicle, noise seeded from ``seed``.
+    seed : int
+        Seed of the sensors' noise (vehicle ``i`` uses ``seed + 2 i`` and ``seed + 2 i + 1``)
+        and of the env's reset (the turbulence, where the vehicle has it).
 
     Returns
     -------
     SimulationResult
-        Time, states, reference, rotor commands, effectiveness and failure flags.
+        Time, states, reference, rotor commands, effectiveness, rotor speeds and failure flags.
 
     Raises
     ------
     ValueError
-        On ``x0`` not of shape ``(N, 12)``, non-positive ``duration`` or ``dt``, or a profile
-        list of the wrong length.
+        On ``x0`` not of shape ``(N, 12)``, non-positive ``duration`` or ``dt``, a profile
+        list of the wrong length, or both ``detection_delay`` and ``detector``.
     """
     x = np.array(x0, dtype=np.float64)
     if x.ndim != 2 or x.shape[1] != 12:
         raise ValueError(f"x0 must have shape (N, 12), got shape {x.shape}")
     if not (duration > 0.0 and dt > 0.0):
         raise ValueError(f"duration and dt must be > 0, got duration={duration!r}, dt={dt!r}")
+    if detector is not None and detection_delay is not None:
+        raise ValueError("give detection_delay (the oracle) or detector, not both")
     n = x.shape[0]
     profiles = [None] * n if profiles is None else list(profiles)
     if len(profiles) != n:
         raise ValueError(f"profiles must have {n} entries (one per vehicle), got {len(profiles)}")
+    # The batches here are small (at most tens of vehicles): the env's threaded kernels would
+    # spend more on their threads than on the vehicles, so the flight runs on one thread.
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        return _fly(vehicle, controller, trajectory, x, duration, dt, profiles,
+                    detection_delay, detector, seed)  # fmt: skip
+    finally:
+        numba.set_num_threads(threads)
+
+
+def _readings(sensors, x_prev, x, speeds, dt):
+    """Gyro, accelerometer and rotor-speed readings of every vehicle over the last step."""
+    step = x - x_prev
+    step[:, 6:9] = (step[:, 6:9] + np.pi) % (2.0 * np.pi) - np.pi
+    mid = x_prev + 0.5 * step
+    rate = step / dt
+    out = [np.empty((x.shape[0], 3)), np.empty((x.shape[0], 3)), np.empty(speeds.shape)]
+    for i, (imu, rotors) in enumerate(sensors):
+        out[0][i], out[1][i] = imu.measure(mid[i], rate[i])
+        out[2][i] = rotors.measure(speeds[i])
+    return out
+
+
+def _fly(vehicle, controller, trajectory, x, duration, dt, profiles, detection_delay, detector,
+         seed):  # fmt: skip
+    n = x.shape[0]
     steps = round(duration / dt)
     params = vehicle.params
-    mix = vehicle.allocator.matrix
-    aero = vehicle.aero.as_array()
-    managers = [RotorDamageManager(p) for p in profiles]
-    for manager in managers:
-        manager.reset()
+    env = vehicle_env(vehicle, n, x[0], steps, dt)
+    obs, _ = env.reset(seed=seed, options={"initial_state": x, "damage_profile": profiles})
     losses = [_loss_of(p) for p in profiles]
     detect_at = np.array(
         [np.inf if (loss is None or detection_delay is None) else loss[0] + detection_delay
@@ -193,29 +300,45 @@ def simulate(
     lost_rotor = np.array([-1 if loss is None else loss[1] for loss in losses])
     detected = np.zeros(n, dtype=bool)
     detection_time = np.full(n, np.nan)
+    declared = np.full(n, -1)
     hover = np.sqrt(params.hover_thrust / (4.0 * vehicle.allocator.k_T))
-    omega = np.full((n, 4), hover)
+    speeds = np.full((n, 4), hover)
     ctrl_state = controller.init((n,) if controller.horizon is None else ())
     failed = np.zeros(n, dtype=bool)
     time = np.arange(steps + 1) * dt
     states = np.empty((steps + 1, n, 12))
     states[0] = x
     omega_sq_log = np.empty((steps, n, 4))
-    mu_log = np.empty((steps, n, 4))
+    mu_log = np.ones((steps, n, 4))
+    speed_log = np.empty((steps + 1, n, 4))
+    speed_log[0] = speeds
     refs = []
+    command_prev = np.full((n, 4), hover**2)
+    sensors = []
+    if detector is not None:
+        detector.reset()
+        sensors = [
+            (Imu(detector.imu_spec, dt, seed=seed + 2 * i, g=params.g),
+             RotorSpeedSensor(detector.speed_sensor_spec, dt, 4, seed=seed + 2 * i + 1))
+            for i in range(n)
+        ]  # fmt: skip
+    x_prev = x
     for k in range(steps):
         t = time[k]
-        mu = np.empty((n, 4))
-        for i, manager in enumerate(managers):
-            manager.update(t, time[k - 1] if k else t, dt)
-            mu[i] = manager.mu_at(float(t))
-        mu_log[k] = mu
         ref = trajectory(np.full(n, t))
         refs.append(ref)
-        newly = ~detected & (t >= detect_at - 1e-12)
-        if newly.any() and controller.on_rotor_loss is not None:
-            ctrl_state = controller.on_rotor_loss(ctrl_state, newly, lost_rotor)
+        if detector is not None and k > 0:
+            gyro, accel, measured = _readings(sensors, x_prev, x, speeds, dt)
+            flags, rotor_ids, _ = detector.update(gyro, accel, np.sqrt(command_prev), measured)
+            newly = ~detected & flags & ~failed
+        else:
+            newly = ~detected & (t >= detect_at - 1e-12)
+            rotor_ids = lost_rotor
+        if newly.any():
+            if controller.on_rotor_loss is not None:
+                ctrl_state = controller.on_rotor_loss(ctrl_state, newly, rotor_ids)
             detection_time[newly] = t
+            declared[newly] = np.asarray(rotor_ids)[newly]
             detected |= newly
         if controller.horizon is None:
             with np.errstate(over="ignore", invalid="ignore"):
@@ -230,28 +353,32 @@ def simulate(
             )
             command = command[None]
         if vehicle.ideal_wrench:
+            action = np.where(np.isfinite(command), command, 0.0)
             omega_sq = command @ vehicle.allocator.matrix_inverse.T
-        elif controller.output == "virtual":
-            omega_sq = virtual_to_rotor(command, vehicle.allocator, vehicle.omega_max)
         else:
-            omega_sq = np.clip(command, 0.0, vehicle.omega_max**2)
+            if controller.output == "virtual":
+                omega_sq = virtual_to_rotor(command, vehicle.allocator, vehicle.omega_max)
+            else:
+                omega_sq = np.clip(command, 0.0, vehicle.omega_max**2)
+            omega_sq = np.where(np.isfinite(omega_sq), omega_sq, 0.0)
+            action = omega_sq
         omega_sq_log[k] = omega_sq
-        omega_cmd = np.sqrt(np.maximum(omega_sq, 0.0))
-
-        def rhs(xs, _u, ts, _p, t0=t, w0=omega, wc=omega_cmd, mu=mu, w2=omega_sq):
-            if vehicle.ideal_wrench:
-                return extended_ode_6dof(xs, (mu * w2) @ mix.T, ts, params, aero)
-            w = motor_speeds(w0, wc, ts - t0, vehicle.motor_tau)
-            return extended_ode_6dof(xs, (mu * w * w) @ mix.T, ts, params, aero)
-
-        with np.errstate(over="ignore", invalid="ignore"):
-            x_new = rk4_step(rhs, x, None, t, dt, params)
-        omega = motor_speeds(omega, omega_cmd, dt, vehicle.motor_tau)
-        bad = ~np.isfinite(x_new).all(axis=1) | (np.abs(np.cos(x_new[:, 7])) < 1e-3)
-        failed |= bad
-        x = np.where(failed[:, None], x, x_new)
+        command_prev = np.maximum(omega_sq, 0.0)
+        obs, _, terminated, _, info = env.step(action)
+        if "rotor_speed" in info:
+            speeds = np.where(failed[:, None], speeds, info["rotor_speed"])
+        else:
+            speeds = np.sqrt(np.maximum(omega_sq, 0.0))
+        if "rotor_effectiveness" in info:
+            mu_log[k] = np.where(info["_rotor_effectiveness"][:, None],
+                                 info["rotor_effectiveness"], 1.0)  # fmt: skip
+        failed |= terminated
+        x_prev = x
+        x = np.where(failed[:, None], x, obs)
         states[k + 1] = x
+        speed_log[k + 1] = speeds
     refs.append(trajectory(np.full(n, time[-1])))
     return SimulationResult(
-        time, states, _stack_reference(refs), omega_sq_log, mu_log, failed, detection_time
-    )
+        time, states, _stack_reference(refs), omega_sq_log, mu_log, failed, detection_time,
+        speed_log, declared,
+    )  # fmt: skip

@@ -11,12 +11,13 @@ import multiprocessing
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from functools import partial
+from functools import lru_cache, partial
 from typing import Any
 
 import numpy as np
 
 from quadsim.control.cascade import CascadeGains, cascade_control, cascade_init
+from quadsim.control.fdi import RotorFaultDetector
 from quadsim.control.ftc import FTCGains, declare_rotor_loss, ftc_control, ftc_init
 from quadsim.control.geometric import GeometricGains, geometric_control, geometric_init
 from quadsim.control.indi import INDIGains, indi_control, indi_init
@@ -31,18 +32,29 @@ from quadsim.control.reference import (
 from quadsim.damage import DamageProfile, MotorEfficiencyDecay, RotorDamageEvent, RotorLossEvent
 from quadsim.scenarios.runner import ControllerSpec, SimulationResult, simulate
 from quadsim.scenarios.vehicles import Vehicle, lee_vehicle, mueller_vehicle, spec_vehicle
+from quadsim.sensors import ImuSpec, RotorSpeedSensorSpec
 
 __all__ = [
     "CONTROLLERS",
     "QUICK_SCENARIOS",
     "SCENARIOS",
+    "SENSORS",
     "Scenario",
+    "detector_for",
     "make_controller",
     "run_benchmark",
 ]
 
 _ALTITUDE = 10.0  # m: every flight starts 10 m up (z_e = -10)
 _DT = 0.002  # s: 500 Hz control, as in Sun et al.'s simulation
+
+SENSORS = (
+    ImuSpec(gyro_noise_std=0.005, accel_noise_std=0.1),
+    RotorSpeedSensorSpec(noise_std=10.0),
+)
+"""The sensors the fault detector reads and is designed for: gyro 0.005 rad/s, accelerometer
+0.1 m/s^2 and rotor speed 10 rad/s of white noise per 2 ms sample (chosen, see
+``docs/ftc-benchmark.md``)."""
 
 
 @dataclass(frozen=True)
@@ -65,8 +77,8 @@ class Scenario:
         Vehicles flown at once.
     metric : str
         ``"rmse"`` (position RMSE after ``window_start``), ``"peak"`` (peak position deviation),
-        ``"altitude_loss"`` (largest drop below the start altitude) or ``"settling"`` (time to
-        stay within 0.1 m of the target).
+        ``"altitude_error"`` (largest change of altitude from the start, up or down) or
+        ``"settling"`` (time to stay within 0.1 m of the target).
     threshold : float
         Pass if the metric is below it (m, or s for settling), for every vehicle, none failed.
     source : str
@@ -74,9 +86,12 @@ class Scenario:
     window_start : float
         Start of the RMSE window, s.
     detection_delay : float, optional
-        Delay of the rotor-loss declaration, s.
+        Delay of the rotor-loss declaration by the oracle, s.
     x0 : callable, optional
         ``x0(n) -> (n, 12)`` initial states; default at rest 10 m up.
+    detector : bool
+        Declare rotor faults by :func:`detector_for`'s detector from the vehicle's sensors
+        instead of the oracle.
     """
 
     name: str
@@ -91,6 +106,12 @@ class Scenario:
     window_start: float = 0.0
     detection_delay: float | None = None
     x0: Callable[[int], np.ndarray] | None = None
+    detector: bool = False
+
+    @property
+    def rotor_loss(self) -> bool:
+        """Whether a fault-tolerant controller is told of a rotor loss (oracle or detector)."""
+        return self.detection_delay is not None or self.detector
 
 
 def _none(n: int) -> list:
@@ -166,12 +187,17 @@ SCENARIOS: tuple[Scenario, ...] = (
              1, "peak", 0.5, "wear of M3 toward mu = 0.6 (exponential, tau 2 s)"),
     *(
         Scenario(f"rotor_loss_{int(delay * 1000)}ms", mueller_vehicle, _HOVER, 5.0,
-                 _each_rotor(lambda i: RotorLossEvent(1.0, i)), 4, "altitude_loss", 3.0,
+                 _each_rotor(lambda i: RotorLossEvent(1.0, i)), 4, "altitude_error", 3.0,
                  "complete loss of one rotor at hover, Mueller & D'Andrea's vehicle "
-                 f"(ICRA 2014; IJRR 2016), detection delay {delay * 1000:g} ms",
+                 f"(ICRA 2014; IJRR 2016), declared {delay * 1000:g} ms later",
                  detection_delay=delay)
-        for delay in (0.0, 0.05, 0.13)
+        for delay in (0.0, 0.05, 0.13, 0.25, 0.5)
     ),
+    Scenario("rotor_loss_fdi", mueller_vehicle, _HOVER, 5.0,
+             _each_rotor(lambda i: RotorLossEvent(1.0, i)), 4, "altitude_error", 3.0,
+             "complete loss of one rotor at hover, Mueller & D'Andrea's vehicle, declared by "
+             "the fault detector from gyro, accelerometer and rotor speeds (noise on)",
+             detector=True),
     Scenario("monte_carlo", spec_vehicle, _HOVER, 5.0, _random_faults, 16, "peak", 1.5,
              "seeded Monte-Carlo: 16 random starts, one partial fault each (mu 0.5-0.9, 1-3 s)",
              x0=_random_starts),
@@ -179,7 +205,9 @@ SCENARIOS: tuple[Scenario, ...] = (
 """The suite, in table order."""
 
 QUICK_SCENARIOS: tuple[Scenario, ...] = tuple(
-    s for s in SCENARIOS if s.name in ("hover", "lee_helix", "loss50_hover", "rotor_loss_0ms")
+    s
+    for s in SCENARIOS
+    if s.name in ("hover", "lee_helix", "loss50_hover", "rotor_loss_0ms", "rotor_loss_fdi")
 )
 """The scenarios of ``quadsim benchmark-ftc --quick`` (flown at a quarter of their duration)."""
 
@@ -223,16 +251,32 @@ def make_controller(name: str, vehicle: Vehicle, dt: float = _DT) -> ControllerS
     if name == "lqr":
         return ControllerSpec(name, lqr_control, design_lqr(params), lambda shape: None)
     if name == "ftc":
-        damping = (0.0, 0.0, max(vehicle.yaw_damping, 1e-4))
-        gains = FTCGains(cascade, alloc, vehicle.omega_max, damping, params)
-        return ControllerSpec(name, ftc_control, gains, ftc_init, output="rotor",
-                              on_rotor_loss=declare_rotor_loss)  # fmt: skip
+        return ControllerSpec(name, ftc_control, _ftc_gains(vehicle, dt), ftc_init,
+                              output="rotor", on_rotor_loss=declare_rotor_loss)  # fmt: skip
     if name == "nmpc":
         from quadsim.control.mpc import build_mpc, mpc_control, mpc_init
 
         gains = build_mpc(params, horizon=10, dt_mpc=0.1)
         return ControllerSpec(name, mpc_control, gains, mpc_init, horizon=(10, 0.1))
     raise ValueError(f"controller must be one of {(*CONTROLLERS, 'nmpc')}, got {name!r}")
+
+
+@lru_cache(maxsize=8)
+def _ftc_gains(vehicle: Vehicle, dt: float) -> FTCGains:
+    """Return the fault-tolerant controller's gains (its LQR design, cached per vehicle, dt)."""
+    cascade = CascadeGains.px4_defaults(dt, vehicle.allocator, vehicle.omega_max)
+    damping = (0.0, 0.0, max(vehicle.yaw_damping, 1e-4))
+    return FTCGains(cascade, vehicle.allocator, vehicle.omega_max, damping, vehicle.params,
+                    rotor_inertia=vehicle.rotor_inertia)  # fmt: skip
+
+
+def detector_for(vehicle: Vehicle, n: int, dt: float = _DT) -> RotorFaultDetector:
+    """Return the fault detector of ``n`` copies of ``vehicle``, sensors of :data:`SENSORS`."""
+    return RotorFaultDetector(
+        vehicle.allocator, vehicle.params, dt, *SENSORS,
+        damping=vehicle.aero.rotational_damping, rotor_inertia=vehicle.rotor_inertia,
+        n_vehicles=n,
+    )  # fmt: skip
 
 
 def _metric(scenario: Scenario, res: SimulationResult, scale: float) -> np.ndarray:
@@ -243,8 +287,8 @@ def _metric(scenario: Scenario, res: SimulationResult, scale: float) -> np.ndarr
         return np.sqrt(np.mean(err[window] ** 2, axis=0))
     if scenario.metric == "peak":
         return err.max(axis=0)
-    if scenario.metric == "altitude_loss":
-        return np.maximum(res.states[:, :, 2] - res.states[0, :, 2], 0.0).max(axis=0)
+    if scenario.metric == "altitude_error":
+        return np.abs(res.states[:, :, 2] - res.states[0, :, 2]).max(axis=0)
     outside = err > 0.1
     last = np.where(outside.any(axis=0), len(res.time) - 1 - np.argmax(outside[::-1], axis=0), 0)
     return res.time[np.minimum(last, len(res.time) - 1)]
@@ -263,8 +307,30 @@ def _flight_row(scenario: Scenario, name: str, res: SimulationResult, scale: flo
         "threshold": f"{scenario.threshold:g} {unit}",
         "pass": "yes" if passed else "no",
         "failed": f"{int(res.failed.sum())}/{scenario.n_vehicles}",
+        "declared": _declared(scenario, name, res),
+        "plant": scenario.vehicle().terms,
         "source": scenario.source,
     }
+
+
+def _declared(scenario: Scenario, name: str, res: SimulationResult) -> str:
+    """How the controller learnt of the loss: oracle delay, or the detector's figures."""
+    if not scenario.rotor_loss or name != "ftc":
+        return "-"
+    if not scenario.detector:
+        return f"oracle, +{scenario.detection_delay * 1e3:g} ms"
+    events = [e for p in scenario.profiles(scenario.n_vehicles) for e in p]
+    truth = np.array([e.rotor_id for e in events])
+    loss_time = np.array([e.trigger_time for e in events])
+    found = ~np.isnan(res.detection_time)
+    if not found.any():
+        return "detector: none declared"
+    late = 1e3 * (res.detection_time[found] - loss_time[found])
+    right = int(np.count_nonzero(found & (res.declared_rotor == truth)))
+    return (
+        f"detector, +{late.min():.0f}-{late.max():.0f} ms, right rotor "
+        f"{right}/{scenario.n_vehicles}"
+    )
 
 
 def _fly(scenario: Scenario, name: str, duration_scale: float, dt: float) -> SimulationResult:
@@ -273,9 +339,11 @@ def _fly(scenario: Scenario, name: str, duration_scale: float, dt: float) -> Sim
     vehicle = scenario.vehicle()
     spec = make_controller(name, vehicle, step)
     x0 = (scenario.x0 or _at_rest)(n)
+    detector = detector_for(vehicle, n, step) if scenario.detector else None
     return simulate(
         vehicle, spec, scenario.trajectory, x0, scenario.duration * duration_scale,
         step, profiles=scenario.profiles(n), detection_delay=scenario.detection_delay,
+        detector=detector,
     )  # fmt: skip
 
 
@@ -321,9 +389,10 @@ def run_benchmark(
     Returns
     -------
     list of dict
-        Keys ``scenario, controller, metric, value, threshold, pass, failed, source``. The
-        fault-tolerant controller is flown only where a rotor is lost (elsewhere it is the
-        cascade), the NMPC only on scenarios with one vehicle.
+        Keys ``scenario, controller, metric, worst, threshold, pass, failed, declared, plant,
+        source``. The fault-tolerant controller is flown only where a rotor is lost
+        (elsewhere it is the cascade), with the cascade beside it where an oracle declares the
+        loss; the NMPC only on scenarios with one vehicle.
 
     Raises
     ------
@@ -335,9 +404,11 @@ def run_benchmark(
         raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
     flights = []
     for scenario in scenarios:
-        has_loss = scenario.detection_delay is not None
+        has_loss = scenario.rotor_loss
         for name in controllers:
             if (name == "ftc") != has_loss and not (name == "cascade" and has_loss):
+                continue
+            if name == "cascade" and scenario.detector:
                 continue
             if name == "nmpc" and scenario.n_vehicles != 1:
                 continue

@@ -1,19 +1,19 @@
-"""The vehicles the scenarios fly: rigid body, rotors, motor lag and aerodynamic terms.
+"""The vehicles the scenarios fly: rigid body, rotors, motor lag, rotor inertia, aerodynamics.
 
 =================  =======================================================================
 vehicle            what it is
 =================  =======================================================================
 ``spec``           the spec's 1.5 kg quadrotor (:func:`quadsim.default_parameters`, its
                    allocator, rotors 0..1000 rad/s, thrust-to-weight 2.04), 30 ms motor lag
-                   (LITERATURE.md: "30 ms is a fair default"), no extra aerodynamics
-``mueller``        the ``mueller_dandrea`` airframe preset (0.5 kg, yaw drag 2.75e-3 N m s,
-                   15 ms motors), with rotational damping on; ``k_T`` is not in the source:
-                   2.5e-6 N/(rad/s)^2 with 1000 rad/s (2.5 N a rotor, thrust-to-weight 2.04)
-                   is chosen here, ``k_M = kappa k_T``
+                   (a typical figure, see ``docs/ftc-benchmark.md``); the spec gives no rotor
+                   inertia and no aerodynamic terms, so none are on
+``mueller``        the ``mueller_dandrea`` airframe preset (0.5 kg; its ``k_T``, ``k_M``,
+                   ``omega_max``, 15 ms motors, propeller inertia 1.5e-5 kg m^2 and yaw drag
+                   2.75e-3 N m s), all on
 ``lee``            Lee, Leok and McClamroch's vehicle (CDC 2010): m 4.34 kg, J diag(0.0820,
                    0.0845, 0.1377) kg m^2, arm 0.315 m, no drag; the commanded thrust and
-                   moment are applied as they are (no rotors, no saturation), as in the
-                   paper's simulation
+                   moment are applied as they are (no motor lag, rotor limits far away), as
+                   in the paper's simulation
 =================  =======================================================================
 """
 
@@ -26,6 +26,7 @@ from quadsim.aero import AeroOptions, RotationalDamping
 from quadsim.airframes import load_airframe
 from quadsim.allocation import XConfigAllocator, default_allocator
 from quadsim.params import QuadrotorParameters, default_parameters
+from quadsim.rotors import MotorLag
 
 __all__ = ["VEHICLES", "Vehicle", "lee_vehicle", "mueller_vehicle", "spec_vehicle"]
 
@@ -45,11 +46,15 @@ class Vehicle:
     omega_max : float
         Largest rotor speed, rad/s.
     motor_tau : float or None
-        First-order motor time constant, s; ``None`` for ideal rotors (speed = command).
+        First-order motor time constant, s; ``None`` for rotors that follow their commands at
+        once.
     aero : AeroOptions
         Extra aerodynamic terms (rotational damping for the rotor-loss vehicle).
     ideal_wrench : bool
-        Apply a controller's virtual command ``[T, tau]`` directly (no rotors, no limits).
+        Apply a controller's virtual command ``[T, tau]`` as it is (rotor limits far away).
+    rotor_inertia : float
+        Inertia of one rotor about its axis, kg*m^2 (>= 0; needs ``motor_tau``): the
+        gyroscopic and rotor-acceleration torques.
     """
 
     name: str
@@ -59,12 +64,36 @@ class Vehicle:
     motor_tau: float | None
     aero: AeroOptions
     ideal_wrench: bool = False
+    rotor_inertia: float = 0.0
 
     @property
     def yaw_damping(self) -> float:
         """``gamma`` of ``tau_z = -gamma r``, N*m*s (0 without rotational damping)."""
         damping = self.aero.rotational_damping
         return 0.0 if damping is None else damping.c_r
+
+    @property
+    def motor(self) -> MotorLag | None:
+        """The motor lag (speed limits ``[0, omega_max]``), or ``None``."""
+        if self.motor_tau is None:
+            return None
+        return MotorLag(tau=self.motor_tau, omega_max=self.omega_max)
+
+    @property
+    def terms(self) -> str:
+        """The physics that is on, in words (a column of the benchmark table)."""
+        if self.ideal_wrench:
+            return "wrench as commanded"
+        parts = []
+        if self.motor_tau is not None:
+            parts.append(f"motor lag {self.motor_tau * 1e3:g} ms")
+        if self.rotor_inertia:
+            parts.append(f"rotor inertia {self.rotor_inertia:g} kg m^2")
+        if self.yaw_damping:
+            parts.append(f"yaw drag {self.yaw_damping:g} N m s")
+        if self.params.kdx or self.params.kdy or self.params.kdz:
+            parts.append("linear drag")
+        return ", ".join(parts) if parts else "rigid body, instant rotors"
 
 
 def spec_vehicle() -> Vehicle:
@@ -74,14 +103,13 @@ def spec_vehicle() -> Vehicle:
 
 
 def mueller_vehicle() -> Vehicle:
-    """Return Mueller & D'Andrea's vehicle (airframe ``mueller_dandrea``) with its yaw drag."""
+    """Return Mueller & D'Andrea's vehicle (airframe ``mueller_dandrea``), every term on."""
     frame = load_airframe("mueller_dandrea")
-    k_t = 2.5e-6
-    allocator = XConfigAllocator(
-        k_T=k_t, k_M=frame.torque_to_thrust * k_t, arm_length=frame.params.arm_length
-    )
     aero = AeroOptions(rotational_damping=RotationalDamping(c_r=frame.yaw_damping))
-    return Vehicle("mueller", frame.params, allocator, 1000.0, frame.motor_tau, aero)
+    return Vehicle(
+        "mueller", frame.params, frame.allocator(), frame.omega_max, frame.motor_tau, aero,
+        rotor_inertia=frame.rotor_inertia,
+    )  # fmt: skip
 
 
 def lee_vehicle() -> Vehicle:
@@ -94,7 +122,7 @@ def lee_vehicle() -> Vehicle:
     # The paper applies the commanded wrench (no rotor limits). The rotor limit here only sets
     # the torque authority that the cascade and INDI gains are scaled to: that of a vehicle
     # with a thrust-to-weight ratio of 2, like the spec's (four rotors at omega_max give
-    # thrust_max).
+    # thrust_max). The plant's own limit is far away (see the runner).
     omega_max = math.sqrt(params.thrust_max / (4.0 * allocator.k_T))
     return Vehicle("lee", params, allocator, omega_max, None, AeroOptions(), ideal_wrench=True)
 

@@ -1,0 +1,360 @@
+r"""Rotor fault detection and isolation from what a vehicle measures (gyro, accelerometer, rotors).
+
+:class:`RotorFaultDetector` compares, over a sliding window of ``W`` steps, the change of the
+body momentum that the gyro measures with what the healthy vehicle would do with the rotor speeds
+that the speed sensors (ESC telemetry) measure, and the specific force that the accelerometer
+measures with the thrust those rotors would give. With ``J`` the inertia, ``C`` the rotational
+damping, ``M`` the allocation matrix (rows ``T, tau_x, tau_y``), ``J_r`` the rotor inertia and
+``Omega_net = sum_i s_i Omega_i`` (body FRD; :mod:`quadsim.rotors`):
+
+.. math::
+
+    r_\tau = \frac{1}{W \Delta t}\Bigl[\int_{t_{k-W}}^{t_k} \hat\tau\, dt
+    - J(\omega_k - \omega_{k-W})\Bigr]_{x,y} \ \text{(trapezoid)}, \quad
+    \hat\tau = M_\tau \Omega^2 - \omega \times J\omega - C\omega + J_r \Omega_{net} (q, -p, 0),
+
+    r_T = \frac{1}{W} \sum_j \bigl(k_T \textstyle\sum_i \Omega_{i,j}^2 + m f_{z,j}\bigr),
+
+the wrench the vehicle is missing, ``Delta = (r_T, r_tau)`` (N, N*m). A rotor ``i`` at
+effectiveness ``mu_i`` misses ``(1 - mu_i) Omega_i^2 M[0:3, i]``: its signature
+``c_i = Omega_i^2 M[0:3, i]``. With the residuals' noise covariance ``S`` (diagonal, from the
+sensors' noise, below), the generalised likelihood ratio of "rotor ``i`` lost a fraction
+``a``" against "healthy" is
+
+.. math::
+
+    \hat a_i = \frac{c_i^T S^{-1} \Delta}{c_i^T S^{-1} c_i}, \qquad
+    \Lambda_i = \frac{(c_i^T S^{-1} \Delta)^2}{c_i^T S^{-1} c_i},
+
+``Lambda_i`` is chi-square with one degree of freedom while the vehicle is healthy. A fault is
+declared on the rotor with the largest ``Lambda_i`` once it passes the threshold ``h`` with
+``a_i >= min_loss``, on ``confirm_steps`` consecutive steps, and is then held; its effectiveness
+is ``1 - a_i``.
+
+**Noise and threshold** (derivation in ``docs/ftc-benchmark.md``). With gyro, accelerometer and
+speed-sensor white noise ``sigma_g`` (rad/s), ``sigma_a`` (m/s^2) and ``sigma_w`` (rad/s) per
+sample, the residuals' variances are ``var r_T = (m sigma_a)^2 / W + sum_i (2 k_T Omega_i
+sigma_w)^2 / W`` and ``var r_tau,x = 2 (J_x sigma_g / (W dt))^2 + sum_i (2 M[1, i] Omega_i
+sigma_w)^2 / W`` (likewise y). The statistic is tested every step on ``n`` hypotheses; the
+threshold makes the chance of a false alarm per step at most ``rate * dt`` by the union bound,
+``P(chi2_1 > h) = rate * dt / n``, i.e. ``h = z^2`` with ``erfc(z / sqrt 2) = rate dt / n``:
+the design rate ``false_alarms_per_hour`` is then an upper bound while the model holds. What it
+does not model (drag, wind, the motor lag between speed samples) is what the measured
+false-alarm rate tells.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from quadsim._validation import check_nonnegative, check_positive
+from quadsim.aero import RotationalDamping
+from quadsim.frames import check_allocator
+from quadsim.params import QuadrotorParameters
+from quadsim.sensors import ImuSpec, RotorSpeedSensorSpec
+
+__all__ = ["DetectorSpec", "RotorFaultDetector", "chi2_one_threshold"]
+
+
+def chi2_one_threshold(probability: float) -> float:
+    """Return ``h`` with ``P(chi2_1 > h) = probability`` (``0 < probability < 1``).
+
+    ``chi2_1`` is the square of a standard normal: ``h = z^2`` with ``erfc(z / sqrt 2) = p``,
+    found by bisection on ``math.erfc`` (no SciPy needed).
+
+    Raises
+    ------
+    ValueError
+        If ``probability`` is not in ``(0, 1)``.
+    """
+    p = check_positive(probability, "probability")
+    if not p < 1.0:
+        raise ValueError(f"probability must be in (0, 1), got {probability!r}")
+    low, high = 0.0, 40.0
+    for _ in range(200):
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if math.erfc(mid / math.sqrt(2.0)) > p else (low, mid)
+    return (0.5 * (low + high)) ** 2
+
+
+@dataclass(frozen=True)
+class DetectorSpec:
+    """Settings of :class:`RotorFaultDetector` (frozen, validated).
+
+    Parameters
+    ----------
+    window_steps : int
+        Window ``W`` of the residuals, steps (>= 1).
+    false_alarms_per_hour : float
+        Design false-alarm rate of the threshold, 1/h (> 0).
+    confirm_steps : int
+        Consecutive steps over the threshold, on the same rotor, before a fault is declared.
+    min_loss : float
+        Smallest estimated loss ``1 - mu`` declared, in ``(0, 1]``.
+    """
+
+    window_steps: int = 10
+    false_alarms_per_hour: float = 1.0
+    confirm_steps: int = 3
+    min_loss: float = 0.3
+
+    def __post_init__(self) -> None:
+        for name in ("window_steps", "confirm_steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        object.__setattr__(
+            self, "false_alarms_per_hour",
+            check_positive(self.false_alarms_per_hour, "false_alarms_per_hour"),
+        )  # fmt: skip
+        loss = check_positive(self.min_loss, "min_loss")
+        if loss > 1.0:
+            raise ValueError(f"min_loss must be in (0, 1], got {self.min_loss!r}")
+        object.__setattr__(self, "min_loss", loss)
+
+
+class RotorFaultDetector:
+    """Detect and isolate a rotor's loss of effectiveness from gyro, accelerometer and rotor speeds.
+
+    See the module docstring for the residuals, the test and the threshold. One detector serves
+    a batch of ``n_vehicles`` of the same airframe.
+
+    Parameters
+    ----------
+    allocator : XConfigAllocator or MultirotorAllocator
+        The vehicle's mixer (``matrix`` rows ``T, tau``; ``rotor_spin``, ``k_T``).
+    params : QuadrotorParameters
+        Mass and inertia.
+    dt : float
+        Step between calls of :meth:`update`, s (> 0).
+    imu : ImuSpec
+        The IMU's noise (what the threshold is derived from).
+    speed_sensor : RotorSpeedSensorSpec
+        The rotor-speed sensor's noise.
+    damping : RotationalDamping, optional
+        The vehicle's rotational damping (yaw drag), N*m*s.
+    rotor_inertia : float
+        One rotor's inertia about its axis, kg*m^2 (>= 0).
+    n_vehicles : int
+        Batch size (>= 1).
+    spec : DetectorSpec, optional
+        Window, design false-alarm rate, confirmation and smallest loss.
+
+    Raises
+    ------
+    TypeError, ValueError
+        On an argument of the wrong type or out of range (named).
+    """
+
+    def __init__(
+        self,
+        allocator: Any,
+        params: QuadrotorParameters,
+        dt: float,
+        imu: ImuSpec,
+        speed_sensor: RotorSpeedSensorSpec,
+        *,
+        damping: RotationalDamping | None = None,
+        rotor_inertia: float = 0.0,
+        n_vehicles: int = 1,
+        spec: DetectorSpec | None = None,
+    ) -> None:
+        check_allocator(allocator)
+        if not isinstance(params, QuadrotorParameters):
+            raise TypeError(f"params must be a QuadrotorParameters, got {type(params).__name__}")
+        if not isinstance(imu, ImuSpec):
+            raise TypeError(f"imu must be an ImuSpec, got {type(imu).__name__}")
+        if not isinstance(speed_sensor, RotorSpeedSensorSpec):
+            raise TypeError(
+                f"speed_sensor must be a RotorSpeedSensorSpec, got {type(speed_sensor).__name__}"
+            )
+        if damping is not None and not isinstance(damping, RotationalDamping):
+            raise TypeError(
+                f"damping must be a RotationalDamping or None, got {type(damping).__name__}"
+            )
+        spec = DetectorSpec() if spec is None else spec
+        if not isinstance(spec, DetectorSpec):
+            raise TypeError(f"spec must be a DetectorSpec or None, got {type(spec).__name__}")
+        if isinstance(n_vehicles, bool) or not isinstance(n_vehicles, int) or n_vehicles < 1:
+            raise ValueError(f"n_vehicles must be an integer >= 1, got {n_vehicles!r}")
+        self._dt = check_positive(dt, "dt")
+        self._rotor_inertia = check_nonnegative(rotor_inertia, "rotor_inertia")
+        self._spec = spec
+        self._imu = imu
+        self._speed = speed_sensor
+        self._n = n_vehicles
+        self._matrix = np.asarray(allocator.matrix, dtype=np.float64)
+        self._n_rotors = int(allocator.n_rotors)
+        self._spin = np.asarray(allocator.rotor_spin, dtype=np.float64)
+        self._k_T = float(allocator.k_T)
+        self._mass = params.m
+        self._inertia = params.inertia
+        self._damp = (
+            np.zeros(3)
+            if damping is None
+            else np.array([damping.c_p, damping.c_q, damping.c_r], dtype=np.float64)
+        )
+        tests_per_step = self._n_rotors
+        self._threshold = chi2_one_threshold(
+            spec.false_alarms_per_hour / 3600.0 * self._dt / tests_per_step
+        )
+        self.reset()
+
+    @property
+    def threshold(self) -> float:
+        """The test threshold ``h`` on ``Lambda_i`` (dimensionless)."""
+        return self._threshold
+
+    @property
+    def spec(self) -> DetectorSpec:
+        """The settings (frozen)."""
+        return self._spec
+
+    @property
+    def imu_spec(self) -> ImuSpec:
+        """The IMU the detector was designed for (its noise sets the threshold)."""
+        return self._imu
+
+    @property
+    def speed_sensor_spec(self) -> RotorSpeedSensorSpec:
+        """The rotor-speed sensor the detector was designed for."""
+        return self._speed
+
+    def reset(self) -> None:
+        """Forget the history and any declared fault (every vehicle healthy)."""
+        w = self._spec.window_steps
+        n, m = self._n, self._n_rotors
+        self._k = 0
+        self._gyro = np.zeros((w + 1, n, 3))
+        self._torque = np.zeros((w + 1, n, 2))
+        self._thrust = np.zeros((w, n))
+        self._speed2 = np.zeros((w, n, m))
+        self._streak = np.zeros(n, dtype=int)
+        self._candidate = np.full(n, -1)
+        self._settle = np.zeros(n, dtype=int)
+        self.declared = np.zeros(n, dtype=bool)
+        """(n_vehicles,) bool: a fault has been declared."""
+        self.rotor = np.full(n, -1)
+        """(n_vehicles,) int: the rotor declared faulty (-1: none)."""
+        self.effectiveness = np.ones(n)
+        """(n_vehicles,): the declared rotor's estimated effectiveness ``mu`` (1: none)."""
+        self.statistic = np.zeros(n)
+        """(n_vehicles,): the largest ``Lambda_i`` of the last step."""
+
+    def update(
+        self, gyro: Any, accel: Any, omega_cmd: Any, omega_meas: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Take one step of readings; return ``(declared, rotor, effectiveness)``.
+
+        Parameters
+        ----------
+        gyro : array_like, shape (n_vehicles, 3)
+            Body rates read by the gyro, rad/s (body FRD), at this step.
+        accel : array_like, shape (n_vehicles, 3)
+            Specific force read by the accelerometer over the last step, m/s^2 (body FRD).
+        omega_cmd : array_like, shape (n_vehicles, n_rotors)
+            Commanded rotor speeds of the last step, rad/s (a declared fault is held; the
+            commands are not needed by the residuals, which use the measured speeds).
+        omega_meas : array_like, shape (n_vehicles, n_rotors)
+            Rotor speeds read by the speed sensors over the last step, rad/s.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``declared`` (bool), ``rotor`` (int, -1 none) and ``effectiveness``, each
+            (n_vehicles,), copies.
+
+        Raises
+        ------
+        ValueError
+            On a reading of the wrong shape or with a non-finite entry (nothing changes).
+        """
+        n, m, w = self._n, self._n_rotors, self._spec.window_steps
+        readings = []
+        for value, name, size in (
+            (gyro, "gyro", 3), (accel, "accel", 3), (omega_cmd, "omega_cmd", m),
+            (omega_meas, "omega_meas", m),
+        ):  # fmt: skip
+            arr = np.asarray(value, dtype=np.float64)
+            if arr.shape != (n, size):
+                raise ValueError(f"{name} must have shape ({n}, {size}), got {arr.shape}")
+            if not np.isfinite(arr).all():
+                raise ValueError(f"{name} must be finite")
+            readings.append(arr)
+        omega, f_b, _, speeds = readings
+        k = self._k
+        self._gyro[k % (w + 1)] = omega
+        speed2 = speeds**2
+        virtual = speed2 @ self._matrix.T
+        inertia = self._inertia
+        gyro_torque = (
+            self._rotor_inertia
+            * (speeds @ self._spin)[:, None]
+            * np.stack([omega[:, 1], -omega[:, 0]], axis=1)
+        )
+        nonlinear = (np.cross(omega, inertia * omega) + self._damp * omega)[:, 0:2]
+        self._torque[k % (w + 1)] = virtual[:, 1:3] - nonlinear + gyro_torque
+        self._thrust[k % w] = virtual[:, 0] + self._mass * f_b[:, 2]
+        self._speed2[k % w] = speed2
+        self._k = k + 1
+        if self._k > w:
+            self._test(k)
+        return self.declared.copy(), self.rotor.copy(), self.effectiveness.copy()
+
+    def _test(self, k: int) -> None:
+        w, dt = self._spec.window_steps, self._dt
+        inertia = self._inertia[0:2]
+        momentum = inertia * (self._gyro[k % (w + 1)] - self._gyro[(k + 1) % (w + 1)])[:, 0:2]
+        # Trapezoid over the window's W steps: the full sum less half of each end.
+        ends = 0.5 * (self._torque[k % (w + 1)] + self._torque[(k + 1) % (w + 1)])
+        torque_res = (self._torque.sum(axis=0) - ends) / w - momentum / (w * dt)
+        thrust_res = self._thrust.sum(axis=0) / w
+        speed2 = self._speed2.mean(axis=0)
+        delta = np.concatenate([thrust_res[:, None], torque_res], axis=1)  # (n, 3)
+        var = self._variances(np.sqrt(speed2))
+        signature = speed2[:, :, None] * self._matrix[0:3].T[None]  # (n, rotors, 3)
+        weighted = signature / var[:, None, :]
+        num = np.einsum("nrc,nc->nr", weighted, delta)
+        den = np.einsum("nrc,nrc->nr", weighted, signature)
+        den = np.maximum(den, 1e-300)
+        loss = num / den
+        stat = num**2 / den
+        best = np.argmax(stat, axis=1)
+        rows = np.arange(self._n)
+        top, top_loss = stat[rows, best], loss[rows, best]
+        self.statistic = top
+        hit = (top > self._threshold) & (top_loss >= self._spec.min_loss) & ~self.declared
+        same = hit & (best == self._candidate)
+        self._streak = np.where(same, self._streak + 1, np.where(hit, 1, 0))
+        self._candidate = np.where(hit, best, -1)
+        now = self._streak >= self._spec.confirm_steps
+        # After the declaration the estimate goes on until the window holds only steps after
+        # the first crossing (until then it averages in healthy steps), while the declared
+        # rotor still turns (a stopped rotor has no signature).
+        declared_loss = loss[rows, np.maximum(self.rotor, 0)]
+        turning = den[rows, np.maximum(self.rotor, 0)] > 1e-12
+        settling = self.declared & (self._settle > 0) & turning
+        self.effectiveness = np.where(
+            settling, np.clip(1.0 - declared_loss, 0.0, 1.0), self.effectiveness
+        )
+        self._settle = np.where(settling, self._settle - 1, self._settle)
+        self.declared |= now
+        self.rotor = np.where(now, best, self.rotor)
+        self.effectiveness = np.where(now, np.clip(1.0 - top_loss, 0.0, 1.0), self.effectiveness)
+        self._settle = np.where(now, w - self._spec.confirm_steps, self._settle)
+
+    def _variances(self, speeds: np.ndarray) -> np.ndarray:
+        """Variances of ``(r_T, r_tau_x, r_tau_y)`` at rotor speeds ``speeds`` (n, rotors)."""
+        w, dt = self._spec.window_steps, self._dt
+        sigma_w = self._speed.noise_std
+        per_rotor = (2.0 * speeds * sigma_w) ** 2 / w  # (n, rotors): var of Omega^2, averaged
+        coeff = self._matrix[0:3] ** 2  # (3, rotors)
+        var = per_rotor @ coeff.T  # (n, 3)
+        var[:, 0] += (self._mass * self._imu.accel_noise_std) ** 2 / w
+        gyro = 2.0 * (self._inertia[0:2] * self._imu.gyro_noise_std / (w * dt)) ** 2
+        var[:, 1:3] += gyro
+        return np.maximum(var, 1e-18)

@@ -1,0 +1,154 @@
+"""Figures of the rotor fault detector: detection time, isolation, effectiveness, false alarms.
+
+:func:`evaluate_detector` flies Mueller & D'Andrea's vehicle (``mueller_vehicle``) with the
+sensors of :data:`SENSORS` and a :class:`~quadsim.control.fdi.RotorFaultDetector` designed for
+them (:data:`quadsim.scenarios.SENSORS`, :func:`quadsim.scenarios.detector_for`):
+
+* **fault runs**: seeded random faults at hover, one per vehicle: a rotor drawn at random, lost
+  completely (half the runs; flown by the fault-tolerant controller, told only by the detector)
+  or down to an effectiveness drawn from U(0.2, 0.7) (flown by the cascade), at a time drawn
+  from U(0.5, 1.5) s; the detector must name the rotor, and its effectiveness estimate is
+  compared with the truth;
+* **healthy flight with turbulence**: the same vehicle with Dryden turbulence (MIL-F-8785C
+  intensities 1, 1, 0.5 m/s) and the drag that makes the wind push it (rotor drag of Faessler
+  et al., 0.5 / 0.3 / 0 1/s; quadratic body drag), none of which the detector models, flown in
+  hover by the cascade: every declaration is a false alarm.
+
+``python -m quadsim.scenarios.fdi`` prints the figures (``--quick`` for a short smoke run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from collections.abc import Sequence
+from functools import partial
+
+import numpy as np
+
+from quadsim.aero import QuadraticDrag, RotorDrag
+from quadsim.control.reference import hover_reference
+from quadsim.damage import DamageProfile, RotorDamageEvent, RotorLossEvent
+from quadsim.scenarios.runner import simulate
+from quadsim.scenarios.suite import detector_for, make_controller
+from quadsim.scenarios.vehicles import Vehicle, mueller_vehicle
+from quadsim.wind import DrydenTurbulence
+
+__all__ = ["evaluate_detector", "main"]
+
+_DT = 0.002
+_ALTITUDE = 10.0
+
+
+def _windy(vehicle: Vehicle, seed: int) -> Vehicle:
+    aero = dataclasses.replace(
+        vehicle.aero,
+        rotor_drag=RotorDrag(0.5, 0.3, 0.0),
+        quadratic_drag=QuadraticDrag(0.01, 0.01, 0.02),
+        turbulence=DrydenTurbulence(seed=seed),
+    )
+    return dataclasses.replace(vehicle, aero=aero)
+
+
+def _start(n: int) -> np.ndarray:
+    x0 = np.zeros((n, 12))
+    x0[:, 2] = -_ALTITUDE
+    return x0
+
+
+def evaluate_detector(
+    runs: int = 64, healthy_seconds: float = 3600.0, *, vehicles: int = 16, seed: int = 2026
+) -> dict[str, float]:
+    """Fly the fault runs and the healthy flight; return the detector's figures.
+
+    Parameters
+    ----------
+    runs : int
+        Fault runs (an even number >= 2: half complete losses, half partial faults).
+    healthy_seconds : float
+        Total healthy flight time with turbulence, s (split over ``vehicles`` vehicles).
+    vehicles : int
+        Vehicles flown at once in the healthy flight.
+    seed : int
+        Seed of the fault draws, the sensors' noise and the turbulence.
+
+    Returns
+    -------
+    dict
+        ``detected`` (fraction of fault runs declared), ``isolated`` (fraction declared on the
+        right rotor), ``detection_ms_mean`` / ``detection_ms_max`` (declaration after the
+        fault), ``mu_error_max`` (largest ``|mu_hat - mu|``), ``healthy_hours`` flown and
+        ``false_alarms`` and ``false_alarms_per_hour`` there, ``threshold``.
+
+    Raises
+    ------
+    ValueError
+        If ``runs`` is not an even integer >= 2 or ``healthy_seconds`` is not > 0.
+    """
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 2 or runs % 2:
+        raise ValueError(f"runs must be an even integer >= 2, got {runs!r}")
+    if not healthy_seconds > 0.0:
+        raise ValueError(f"healthy_seconds must be > 0, got {healthy_seconds!r}")
+    rng = np.random.default_rng(seed)
+    vehicle = mueller_vehicle()
+    half = runs // 2
+    rotors = rng.integers(4, size=runs)
+    times = rng.uniform(0.5, 1.5, size=runs)
+    mus = np.concatenate([np.zeros(half), rng.uniform(0.2, 0.7, size=half)])
+    hover = partial(hover_reference, position_ned=(0.0, 0.0, -_ALTITUDE))
+    found, right, delays, errors = [], [], [], []
+    for part, name in ((slice(0, half), "ftc"), (slice(half, runs), "cascade")):
+        ids, at, mu = rotors[part], times[part], mus[part]
+        profiles = [
+            DamageProfile([RotorLossEvent(float(t), int(i))])
+            if m == 0.0
+            else DamageProfile([RotorDamageEvent(float(t), int(i), mu=float(m))])
+            for i, t, m in zip(ids, at, mu, strict=True)
+        ]
+        detector = detector_for(vehicle, len(ids))
+        res = simulate(
+            vehicle, make_controller(name, vehicle, _DT), hover, _start(len(ids)), 2.0, _DT,
+            profiles=profiles, detector=detector, seed=seed + 1000,
+        )  # fmt: skip
+        hit = ~np.isnan(res.detection_time)
+        found.extend(hit)
+        right.extend(hit & (res.declared_rotor == ids))
+        delays.extend((res.detection_time - at)[hit])
+        errors.extend(np.abs(detector.effectiveness - mu)[hit & (res.declared_rotor == ids)])
+    steps = round(healthy_seconds / vehicles / _DT)
+    windy = _windy(vehicle, seed)
+    detector = detector_for(windy, vehicles)
+    res = simulate(
+        windy, make_controller("cascade", windy, _DT), hover, _start(vehicles), steps * _DT,
+        _DT, detector=detector, seed=seed + 2000,
+    )  # fmt: skip
+    hours = vehicles * steps * _DT / 3600.0
+    alarms = int(np.count_nonzero(~np.isnan(res.detection_time)))
+    delays_ms = 1e3 * np.asarray(delays)
+    return {
+        "runs": float(runs),
+        "detected": float(np.mean(found)),
+        "isolated": float(np.mean(right)),
+        "detection_ms_mean": float(delays_ms.mean()) if delays_ms.size else float("nan"),
+        "detection_ms_max": float(delays_ms.max()) if delays_ms.size else float("nan"),
+        "mu_error_max": float(np.max(errors)) if errors else float("nan"),
+        "healthy_hours": hours,
+        "false_alarms": float(alarms),
+        "false_alarms_per_hour": alarms / hours,
+        "threshold": detector.threshold,
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Print :func:`evaluate_detector`'s figures (``--quick``: 8 runs, 3 minutes healthy)."""
+    parser = argparse.ArgumentParser(prog="python -m quadsim.scenarios.fdi")
+    parser.add_argument("--quick", action="store_true", help="a short smoke run")
+    args = parser.parse_args(argv)
+    figures = evaluate_detector(8, 180.0, vehicles=4) if args.quick else evaluate_detector()
+    for key, value in figures.items():
+        print(f"{key}: {value:.6g}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
