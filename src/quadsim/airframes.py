@@ -9,8 +9,14 @@ and the fields whose figure was not read in a primary source (:attr:`Airframe.ch
 
 Where a preset has ``k_T`` and ``omega_max`` but no ``thrust_max`` / ``torque_max``, they are
 derived here: ``thrust_max = 4 * k_T * omega_max**2`` (every rotor at full speed) and
-``torque_max = 2 * k_T * (arm_length / sqrt(2)) * omega_max**2`` (the X frame's roll/pitch
-authority: two rotors at full speed, two stopped).
+``torque_max = 2 * k_T * lever * omega_max**2`` (the roll/pitch authority: two rotors at full
+speed, two stopped), with ``lever = arm_length / sqrt(2)`` on the symmetric X frame, or the
+smallest ``|x|`` or ``|y|`` of the rotors where the preset gives their positions.
+
+A preset whose rotors are not on a symmetric X gives them in ``[name.geometry]``:
+``rotor_positions`` (one ``[x, y]`` per rotor, body FRD, m, PX4 Quad-X order: front right,
+rear left, front left, rear right) and ``rotor_spin`` (+1 CCW seen from above, -1 CW); its
+:meth:`Airframe.allocator` is then a :class:`~quadsim.frames.MultirotorAllocator`.
 """
 
 from __future__ import annotations
@@ -20,8 +26,9 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Any
 
-from quadsim._validation import check_positive
+from quadsim._validation import as_finite_array, check_positive
 from quadsim.allocation import XConfigAllocator, default_allocator
+from quadsim.frames import MultirotorAllocator
 from quadsim.params import QuadrotorParameters
 
 __all__ = [
@@ -79,12 +86,19 @@ class Airframe:
         Moment of inertia of one rotor (propeller and motor bell) about its axis, kg*m^2 (> 0).
     yaw_damping : float or None
         Rotational drag about body z, ``gamma`` of ``tau_z,drag = -gamma * r``, N*m*s (> 0).
+    rotor_positions : tuple or None
+        Rotor hub positions ``(x, y, z)``, body FRD, m, one per rotor in PX4 Quad-X order,
+        where the rotors are not on a symmetric X; ``None`` for the symmetric X of
+        ``params.arm_length``.
+    rotor_spin : tuple or None
+        With ``rotor_positions``: +1 (CCW seen from above) or -1 per rotor.
 
     Raises
     ------
     ValueError
-        If a rotor constant is not finite and > 0, or ``k_T``, ``k_M`` and
-        ``torque_to_thrust`` are all given and disagree.
+        If a rotor constant is not finite and > 0, ``k_T``, ``k_M`` and
+        ``torque_to_thrust`` are all given and disagree, or the geometry is malformed (one of
+        positions and spins without the other, not 4 rotors, spins other than +-1).
     """
 
     name: str
@@ -100,6 +114,8 @@ class Airframe:
     motor_tau: float | None = None
     rotor_inertia: float | None = None
     yaw_damping: float | None = None
+    rotor_positions: tuple[tuple[float, float, float], ...] | None = None
+    rotor_spin: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, QuadrotorParameters):
@@ -120,14 +136,41 @@ class Airframe:
                     f"k_M / k_T = {ratio!r} m"
                 )
         object.__setattr__(self, "check", tuple(self.check))
+        self._check_geometry()
 
-    def allocator(self) -> XConfigAllocator:
-        """Return the X-config allocator of this airframe (needs ``k_T`` and ``k_M``).
+    def _check_geometry(self) -> None:
+        if (self.rotor_positions is None) != (self.rotor_spin is None):
+            raise ValueError(
+                f"{self.name}: rotor_positions and rotor_spin go together (give both or neither)"
+            )
+        if self.rotor_positions is None:
+            return
+        rows = [tuple(row) for row in self.rotor_positions]
+        rows = [(*row, 0.0) if len(row) == 2 else row for row in rows]
+        positions = as_finite_array(rows, f"{self.name}.rotor_positions", 3)
+        if positions.shape != (_ROTOR_COUNT, 3):
+            raise ValueError(
+                f"{self.name}.rotor_positions must be {_ROTOR_COUNT} rows of [x, y] or "
+                f"[x, y, z], got shape {positions.shape}"
+            )
+        spin = as_finite_array(self.rotor_spin, f"{self.name}.rotor_spin", _ROTOR_COUNT)
+        if spin.shape != (_ROTOR_COUNT,) or not (abs(spin) == 1.0).all():
+            raise ValueError(
+                f"{self.name}.rotor_spin must be {_ROTOR_COUNT} entries of +1 or -1, got "
+                f"{list(self.rotor_spin)!r}"
+            )
+        object.__setattr__(self, "rotor_positions", tuple(tuple(map(float, r)) for r in positions))
+        object.__setattr__(self, "rotor_spin", tuple(map(float, spin)))
+
+    def allocator(self) -> XConfigAllocator | MultirotorAllocator:
+        """Return the allocator of this airframe (needs ``k_T`` and ``k_M``).
 
         Returns
         -------
-        XConfigAllocator
-            With this preset's ``k_T``, ``k_M`` (N/(rad/s)^2, N*m/(rad/s)^2) and arm length (m).
+        XConfigAllocator or MultirotorAllocator
+            With this preset's ``k_T``, ``k_M`` (N/(rad/s)^2, N*m/(rad/s)^2): the symmetric X of
+            its arm length (m), or, where the preset gives its rotor positions, the
+            :class:`~quadsim.frames.MultirotorAllocator` of those positions and spins.
 
         Raises
         ------
@@ -139,6 +182,10 @@ class Airframe:
                 f"airframe {self.name!r} has no k_T/k_M (its source gives only "
                 "torque_to_thrust); build XConfigAllocator(k_T=..., k_M=..., arm_length=...) "
                 "with your own thrust coefficient"
+            )
+        if self.rotor_positions is not None:
+            return MultirotorAllocator(
+                self.rotor_positions, self.rotor_spin, self.k_T, self.k_M, name=self.name
             )
         return XConfigAllocator(k_T=self.k_T, k_M=self.k_M, arm_length=self.params.arm_length)
 
@@ -169,15 +216,20 @@ def available_airframes() -> tuple[str, ...]:
     return tuple(_read_table())
 
 
-def _derived_bounds(params: dict[str, Any], rotor: dict[str, Any]) -> dict[str, float]:
+def _derived_bounds(
+    params: dict[str, Any], rotor: dict[str, Any], geometry: dict[str, Any]
+) -> dict[str, float]:
     """``thrust_max`` / ``torque_max`` from the rotor constants where the preset omits them."""
     if "k_T" not in rotor or "omega_max" not in rotor:
         return {}
     full = rotor["k_T"] * rotor["omega_max"] ** 2
-    arm = params.get("arm_length", QuadrotorParameters.arm_length)
+    if "rotor_positions" in geometry:
+        lever = min(min(abs(row[0]), abs(row[1])) for row in geometry["rotor_positions"])
+    else:
+        lever = params.get("arm_length", QuadrotorParameters.arm_length) / math.sqrt(2.0)
     derived = {
         "thrust_max": _ROTOR_COUNT * full,
-        "torque_max": 2.0 * full * arm / math.sqrt(2.0),
+        "torque_max": 2.0 * full * lever,
     }
     return {key: value for key, value in derived.items() if key not in params}
 
@@ -213,16 +265,21 @@ def load_airframe(name: str) -> Airframe:
     entry = table[name]
     params = dict(entry.get("params", {}))
     rotor = dict(entry.get("rotor", {}))
+    geometry = dict(entry.get("geometry", {}))
     unknown = set(rotor) - set(_ROTOR_FIELDS)
     if unknown:
         raise ValueError(f"airframe {name!r}: unknown rotor fields {sorted(unknown)}")
-    params.update(_derived_bounds(params, rotor))
+    unknown = set(geometry) - {"rotor_positions", "rotor_spin"}
+    if unknown:
+        raise ValueError(f"airframe {name!r}: unknown geometry fields {sorted(unknown)}")
+    params.update(_derived_bounds(params, rotor, geometry))
     return Airframe(
         name=name,
         params=QuadrotorParameters(**params),
         check=tuple(entry.get("check", ())),
         **{key: entry.get(key, "") for key in _TEXT_FIELDS},
         **rotor,
+        **geometry,
     )
 
 
@@ -281,7 +338,7 @@ def resolve_params(params: QuadrotorParameters | None, airframe: str | None) -> 
 
 def rotor_defaults(
     params: QuadrotorParameters, frame: Airframe | None
-) -> tuple[XConfigAllocator, float]:
+) -> tuple[XConfigAllocator | MultirotorAllocator, float]:
     """Return the allocator and rotor speed bound of a rotor-level model given none.
 
     Parameters

@@ -13,6 +13,7 @@ from quadsim.airframes import (
     rotor_defaults,
 )
 from quadsim.allocation import XConfigAllocator
+from quadsim.frames import MultirotorAllocator
 
 PARAM_FIELDS = {f.name for f in dataclasses.fields(QuadrotorParameters)}
 ROTOR_FIELDS = {"k_T", "k_M", "torque_to_thrust", "omega_max", "motor_tau", "rotor_inertia"}
@@ -38,12 +39,15 @@ def test_spec_default_is_the_library_default():
 
 def test_bebop2_and_mueller_dandrea_figures_are_the_literatures():
     bebop = load_airframe("bebop2")
+    # Silano, Oppido and Iannelli (IEEE SMC 2019), as LADAC's Bebop 2 file gives them.
     assert (bebop.params.m, bebop.params.Jx, bebop.params.Jy, bebop.params.Jz) == (
-        0.375,
-        0.0014,
-        0.0013,
-        0.0025,
+        0.5,
+        1.92e-3,
+        1.85e-3,
+        3.34e-3,
     )
+    assert bebop.rotor_inertia == 1.1e-5
+    # TU Delft's rotor constants (Sun et al.).
     assert (bebop.k_T, bebop.k_M, bebop.omega_max) == (1.9e-6, 1.9e-8, 1200.0)
     assert bebop.motor_tau == pytest.approx(1.0 / 30.0, rel=1e-15)
     md = load_airframe("mueller_dandrea")
@@ -73,6 +77,62 @@ def test_crazyflie_coefficients_are_the_rpm_figures_converted():
     rpm_per_rad_s = 60.0 / (2.0 * math.pi)
     assert frame.k_T == pytest.approx(3.16e-10 * rpm_per_rad_s**2, rel=2e-3)
     assert frame.k_M == pytest.approx(7.94e-12 * rpm_per_rad_s**2, rel=2e-3)
+    # gym-pybullet-drones's bound: sqrt(thrust2weight m g / (4 k_T)) with its 2.25, m 27 g,
+    # g 9.8 and 3.16e-10 N/rpm^2.
+    max_rpm = math.sqrt(2.25 * 0.027 * 9.8 / (4 * 3.16e-10))
+    assert frame.omega_max == pytest.approx(max_rpm / rpm_per_rad_s, rel=1e-4)
+    ratio = 4 * frame.k_T * frame.omega_max**2 / frame.params.hover_thrust
+    assert ratio == pytest.approx(2.25, rel=3e-3)
+
+
+def test_bebop2_rotors_sit_where_they_are_not_on_a_symmetric_x():
+    """+-0.088 m along x, +-0.115 m along y: the roll lever is 0.115 m, the pitch 0.088 m."""
+    frame = load_airframe("bebop2")
+    alloc = frame.allocator()
+    assert isinstance(alloc, MultirotorAllocator)
+    np.testing.assert_array_equal(
+        alloc.rotor_positions[:, :2], [[0.088, 0.115], [-0.088, -0.115], [0.088, -0.115],
+                                       [-0.088, 0.115]]
+    )  # fmt: skip
+    np.testing.assert_array_equal(alloc.rotor_spin, [1, 1, -1, -1])
+    w2 = np.zeros(4)
+    w2[0] = 1.0
+    thrust, roll, pitch, yaw = alloc.mix(w2)
+    assert (thrust, roll, pitch, yaw) == pytest.approx(
+        (1.9e-6, -0.115 * 1.9e-6, 0.088 * 1.9e-6, 1.9e-8), rel=1e-12
+    )
+    # A symmetric X of the same hub distance would give both levers 0.1024 m: roll 11 % short.
+    assert frame.params.arm_length / math.sqrt(2) == pytest.approx(0.1024, abs=1e-4)
+    # torque_max is the pitch authority: front pair full, rear pair stopped.
+    full = frame.omega_max**2
+    assert frame.params.torque_max == pytest.approx(
+        alloc.mix(np.array([full, 0.0, full, 0.0]))[2], rel=1e-12
+    )
+    # The env takes it as the preset's default mixer.
+    env = NonlinearQuadrotorEnv(np.zeros(12), 5, action_space="rotor", airframe="bebop2")
+    np.testing.assert_array_equal(env.allocator.matrix, alloc.matrix)
+
+
+def test_geometry_is_validated():
+    with pytest.raises(ValueError, match="go together"):
+        Airframe(name="t", params=QuadrotorParameters(), rotor_positions=((0.1, 0.1),) * 4)
+    with pytest.raises(ValueError, match="4 rows"):
+        Airframe(name="t", params=QuadrotorParameters(), rotor_positions=((0.1, 0.1),) * 3,
+                 rotor_spin=(1.0, 1.0, -1.0))  # fmt: skip
+    with pytest.raises(ValueError, match="entries of \\+1 or -1"):
+        Airframe(name="t", params=QuadrotorParameters(), rotor_positions=((0.1, 0.1),) * 4,
+                 rotor_spin=(1.0, 1.0, -1.0, 0.5))  # fmt: skip
+
+
+def test_f450_inertia_is_the_component_estimate():
+    """68 g motor+prop at 0.225 m, 25 g ESC at 0.12 m, 45 g arm from 0.05 m, a 0.648 kg box."""
+    frame = load_airframe("f450")
+    hub = 1.2 - 4 * (0.068 + 0.025 + 0.045)
+    arm = 0.045 * (0.225**3 - 0.05**3) / (3 * (0.225 - 0.05))
+    ixx = 2 * 0.068 * 0.225**2 + 2 * 0.025 * 0.12**2 + 2 * arm + hub * (0.14**2 + 0.06**2) / 12
+    izz = 4 * 0.068 * 0.225**2 + 4 * 0.025 * 0.12**2 + 4 * arm + hub * 2 * 0.14**2 / 12
+    assert (frame.params.Jx, frame.params.Jy) == pytest.approx((ixx, ixx), rel=5e-3)
+    assert frame.params.Jz == pytest.approx(izz, rel=5e-3)
 
 
 @pytest.mark.parametrize("name", available_airframes())

@@ -40,7 +40,7 @@ def test_restart_reproduces_the_run_and_outputs_are_copies():
 def test_airframe_name_gives_the_presets_parameters():
     model = QuaternionQuadrotor(LEVEL, airframe="bebop2")
     assert model.params == load_airframe("bebop2").params
-    assert model.hover_thrust == pytest.approx(0.375 * 9.81)
+    assert model.hover_thrust == pytest.approx(0.5 * 9.81)  # the preset: 500 g
 
 
 def test_x0_quaternion_is_normalised_within_tolerance():
