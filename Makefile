@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-stamp
 # A CPU build of PyTorch for the rl extra (an unpinned torch would pull a multi-GB CUDA build).
 TORCH_VERSION ?= 2.13.0
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test bench lint clean ftc-benchmark fdi-figures
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,14 @@ test: lint
 
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py
+
+# The FTC benchmark's table and figures in docs/ (minutes; the tests run only --quick).
+ftc-benchmark: $(STAMP)
+	$(VENV)/bin/quadsim benchmark-ftc --out docs/figures/ftc --record docs/ftc-benchmark.md
+
+# The rotor fault detector's figures (docs/ftc-benchmark.md, "Fault detection").
+fdi-figures: $(STAMP)
+	$(PY) -m quadsim.scenarios.fdi
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .ruff_cache .hypothesis

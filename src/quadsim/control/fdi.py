@@ -242,8 +242,8 @@ class RotorFaultDetector:
         """(n_vehicles,) int: the rotor declared faulty (-1: none)."""
         self.effectiveness = np.ones(n)
         """(n_vehicles,): the declared rotor's estimated effectiveness ``mu`` (1: none)."""
-        self.statistic = np.zeros(n)
-        """(n_vehicles,): the largest ``Lambda_i`` of the last step."""
+        self.statistics = np.zeros((n, m))
+        """(n_vehicles, n_rotors): ``Lambda_i`` of every hypothesis at the last step."""
 
     def update(
         self, gyro: Any, accel: Any, omega_cmd: Any, omega_meas: Any
@@ -326,7 +326,7 @@ class RotorFaultDetector:
         best = np.argmax(stat, axis=1)
         rows = np.arange(self._n)
         top, top_loss = stat[rows, best], loss[rows, best]
-        self.statistic = top
+        self.statistics = stat
         hit = (top > self._threshold) & (top_loss >= self._spec.min_loss) & ~self.declared
         same = hit & (best == self._candidate)
         self._streak = np.where(same, self._streak + 1, np.where(hit, 1, 0))
