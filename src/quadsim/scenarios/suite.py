@@ -157,7 +157,8 @@ SCENARIOS: tuple[Scenario, ...] = (
     Scenario("step_1m", spec_vehicle,
              partial(step_reference, start_ned=(0, 0, -_ALTITUDE), end_ned=(1, 1, -_ALTITUDE - 1),
                      t_step=0.5),
-             8.0, _none, 1, "settling", 6.0, "1 m steps on each axis (settling time, a usual tracking metric)"),
+             8.0, _none, 1, "settling", 6.0,
+             "1 m steps on each axis (settling time, a usual tracking metric)"),
     Scenario("lee_helix", lee_vehicle, helix_reference, 6.0, _none, 1, "rmse", 0.01,
              "Lee, Leok and McClamroch, CDC 2010: their helix, vehicle and gains",
              window_start=3.0, x0=lambda n: np.zeros((n, 12))),
@@ -167,7 +168,8 @@ SCENARIOS: tuple[Scenario, ...] = (
              window_start=2.0),
     Scenario("lemniscate", spec_vehicle,
              partial(lemniscate_reference, size=1.0, period=8.0, center_ned=(0, 0, -_ALTITUDE)),
-             8.0, _none, 1, "rmse", 0.1, "lemniscate tracking (position RMSE, a usual tracking metric)",
+             8.0, _none, 1, "rmse", 0.1,
+             "lemniscate tracking (position RMSE, a usual tracking metric)",
              window_start=2.0),
     Scenario("loss50_hover", spec_vehicle, _HOVER, 6.0,
              _each_rotor(lambda i: RotorDamageEvent(1.0, i, mu=0.5)), 4, "peak", 1.0,
@@ -325,12 +327,10 @@ def _declared(scenario: Scenario, name: str, res: SimulationResult) -> str:
     found = ~np.isnan(res.detection_time)
     if not found.any():
         return "detector: none declared"
-    late = 1e3 * (res.detection_time[found] - loss_time[found])
+    late = np.round(1e3 * (res.detection_time[found] - loss_time[found])).astype(int)
     right = int(np.count_nonzero(found & (res.declared_rotor == truth)))
-    return (
-        f"detector, +{late.min():.0f}-{late.max():.0f} ms, right rotor "
-        f"{right}/{scenario.n_vehicles}"
-    )
+    spread = f"{late.min()}" if late.min() == late.max() else f"{late.min()} to {late.max()}"
+    return f"detector, +{spread} ms, right rotor {right}/{scenario.n_vehicles}"
 
 
 def _fly(scenario: Scenario, name: str, duration_scale: float, dt: float) -> SimulationResult:
