@@ -26,12 +26,14 @@ from quadsim._validation import (
 )
 from quadsim.aero import EXTERNAL_SIZE, AeroOptions, active_aero
 from quadsim.airframes import resolve_airframe, rotor_defaults
-from quadsim.allocation import XConfigAllocator
 from quadsim.damage.profile import DamageProfile
 from quadsim.dynamics.euler6dof import GIMBAL_LOCK_COS_THRESHOLD
+from quadsim.dynamics.quaternion import QUATERNION_STATE_SIZE
 from quadsim.fleet import Fleet
 from quadsim.frames import check_allocator
 from quadsim.integrators import Integrator
+from quadsim.kernel_table import METHOD_IDS, vehicle_kernels
+from quadsim.model_quaternion import QUATERNION_NORM_TOLERANCE
 from quadsim.params import QuadrotorParameters
 from quadsim.rotors import MotorLag
 from quadsim.saturation import STRATEGY_IDS, check_strategy
@@ -39,7 +41,6 @@ from quadsim.state import CONTROL_SIZE, STATE_INDEX, STATE_SIZE
 
 __all__ = ["BatchQuadrotor", "VehicleStatus", "batch_controls", "batch_states"]
 
-_METHOD_IDS = {Integrator.EULER: _kernels.METHOD_EULER, Integrator.RK4: _kernels.METHOD_RK4}
 _PARALLEL_MIN_WORK = 16_384
 """Vehicle-steps per call from which the kernel spreads chunks over threads (below it, thread
 start-up costs more than it saves). Both kernels give identical results."""
@@ -226,17 +227,20 @@ class BatchQuadrotor:
         ground effect, constant wind and gust; each vehicle then equals an
         :class:`~quadsim.model_extended.ExtendedQuadrotor` with the same terms bit for bit
         (one compiled call per rollout, the SIMD chunk kernel of
-        :mod:`quadsim._batch_aero_kernels`). Not with turbulence or the rotor path
-        (``command="rotor"``, damage, saturation): those raise ``ValueError``. With ``motor``
-        too, the lag kernel. ``None`` or every term off: the spec's kernel, unchanged.
+        :mod:`quadsim._batch_aero_kernels`); on the rotor path (``command="rotor"``, damage,
+        saturation) each vehicle equals the env with the same terms, bit for bit. Turbulence
+        turns the rotor path on: vehicle ``i`` flies the series of ``seed + i`` (the
+        turbulence's seed), restarted by :meth:`reset`. With ``motor`` too, the lag kernel.
+        ``None`` or every term off: the spec's kernel, unchanged.
     motor : MotorLag, optional
         First-order motor lag for every vehicle (keyword-only): the rotor speeds become state
         (:attr:`rotor_speeds`) and follow their commands exactly over each step, as in
         :class:`~quadsim.model_extended.ExtendedQuadrotor` (``motor=..., command="omega"``),
         which each vehicle equals bit for bit (the SIMD kernel
-        :func:`quadsim._batch_aero_kernels.advance_batch_lag`); composes with ``aero``. Needs
-        ``command="omega"`` and the bare path (no damage, no saturation); the allocator must be
-        an :class:`~quadsim.XConfigAllocator` (it gives ``k_T`` and the spin directions).
+        :func:`quadsim._batch_aero_kernels.advance_batch_lag`); composes with ``aero``, and
+        with damage and saturation on the rotor path (each vehicle then equals the env in rotor
+        mode with the same motor, the commands entering as their squares). Needs
+        ``command="omega"``; the allocator must give ``k_T`` and ``rotor_spin``.
     rotor_inertia : float
         Inertia of one rotor about its axis, kg*m^2 (>= 0, keyword-only; needs ``motor``): the
         gyroscopic and rotor-acceleration torques. Default 0.
@@ -246,6 +250,12 @@ class BatchQuadrotor:
         ``sqrt(m g / (n k_T))`` clipped to the limits.
     damage_event_callback : callable, optional
         ``f(event, state)`` once per fired event (keyword-only).
+    attitude : {"euler", "quaternion"}
+        Vehicle state (keyword-only): the spec's 12-state Euler model (default) or the 13-state
+        quaternion model (``x0`` (N, 13) with unit quaternions, normalised). Quaternion vehicles
+        always take the rotor path (the env's way: rotor limits apply), where every other option
+        composes; each equals :class:`~quadsim.NonlinearQuadrotorEnv` with
+        ``attitude="quaternion"`` bit for bit.
 
     Raises
     ------
@@ -298,11 +308,15 @@ class BatchQuadrotor:
         rotor_inertia: float = 0.0,
         rotor_speed0: Any = None,
         damage_event_callback: Callable[[Any, Any], None] | None = None,
+        attitude: str = "euler",
     ) -> None:
         n = check_nonnegative_int(n_vehicles, "n_vehicles")
         if n == 0:
             raise ValueError("n_vehicles must be >= 1, got 0")
         self._n = n
+        self._quaternion = check_choice(attitude, "attitude", ("euler", "quaternion")) == (
+            "quaternion"
+        )
         x0_arr = self._check_states(x0, "x0")
         method = Integrator(check_choice(integrator, "integrator", [m.value for m in Integrator]))
         self._dt = check_positive(dt, "dt")
@@ -312,7 +326,7 @@ class BatchQuadrotor:
             params, frame = resolve_airframe(params, airframe)
         self._param_table, self._params = _parameter_table(params, n)
         self._integrator = method
-        self._method_id = _METHOD_IDS[method]
+        self._method_id = METHOD_IDS[method]
         self._x0 = x0_arr
         self._x = x0_arr.copy()
         self._status = np.zeros(n, dtype=np.int8)
@@ -323,24 +337,22 @@ class BatchQuadrotor:
         self._fleet: Fleet | None = None
         self._aero = active_aero(aero)
         self._motor = None
+        rotor_path = (
+            command == "rotor"
+            or damage_profile is not None
+            or saturation is not None
+            or self._quaternion
+        )
+        physical_aero = self._aero
         if motor is not None or command == "omega":
-            bare = damage_profile is None and saturation is None
-            self._setup_motor(motor, bare, allocator, frame, rotor_inertia, rotor_speed0)
+            self._setup_motor(motor, allocator, frame, rotor_inertia, rotor_speed0)
             if self._aero is None:
                 self._aero = AeroOptions()
         elif rotor_inertia != 0.0 or rotor_speed0 is not None:
             raise ValueError("rotor_inertia and rotor_speed0 need motor=MotorLag(...)")
+        self._turbulence = None if physical_aero is None else physical_aero.turbulence
+        rotor_path = rotor_path or self._turbulence is not None
         if self._aero is not None:
-            if self._aero.turbulence is not None:
-                raise ValueError(
-                    "aero: BatchQuadrotor does not support turbulence (only deterministic terms: "
-                    "drag, damping, ground effect, constant wind, gust); got turbulence set"
-                )
-            if command == "rotor" or damage_profile is not None or saturation is not None:
-                raise ValueError(
-                    "aero needs the bare path of BatchQuadrotor (command='virtual', no "
-                    "damage_profile, no saturation); the rotor path has no aerodynamic terms"
-                )
             self._aero_array = self._aero.as_array()
             self._ext = np.zeros(EXTERNAL_SIZE)
         strategy = None if saturation is None else check_strategy(saturation)
@@ -351,20 +363,19 @@ class BatchQuadrotor:
             )
         if self._motor is None:
             self._control_size = CONTROL_SIZE
-        if command == "rotor" or damage_profile is not None or strategy is not None:
+        if rotor_path:
             self._fleet = self._make_fleet(
-                allocator, omega_min, omega_max, damage_event_callback, frame
+                allocator, omega_min, omega_max, damage_event_callback, frame, physical_aero
             )
             if strategy is not None:
                 self._fleet.strategy = STRATEGY_IDS[strategy]
-            if command == "rotor":
+            if command != "virtual":
                 self._control_size = self._fleet.n_rotors
             self._rearm()
 
     def _setup_motor(
         self,
         motor: Any,
-        bare: bool,
         allocator: Any,
         frame: Any,
         rotor_inertia: Any,
@@ -380,10 +391,6 @@ class BatchQuadrotor:
                 f"motor needs command='omega' (rotor speed commands, rad/s); got "
                 f"command={self._command!r}"
             )
-        if not bare:
-            raise ValueError(
-                "motor needs the bare path of BatchQuadrotor (no damage_profile, no saturation)"
-            )
         shared = self._params if isinstance(self._params, QuadrotorParameters) else None
         vehicles = [shared] * self._n if shared is not None else list(self._params)
         if allocator is None:
@@ -393,10 +400,14 @@ class BatchQuadrotor:
                     "explicit allocator (the batch shares one mixer)"
                 )
             allocator = rotor_defaults(vehicles[0], frame)[0]
-        elif not isinstance(allocator, XConfigAllocator):
-            raise TypeError(
-                f"allocator must be an XConfigAllocator with motor, got {type(allocator).__name__}"
-            )
+        else:
+            allocator = check_allocator(allocator)
+            missing = [name for name in ("k_T", "rotor_spin") if not hasattr(allocator, name)]
+            if missing:
+                raise TypeError(
+                    f"motor needs an allocator with k_T and rotor_spin; got "
+                    f"{type(allocator).__name__} without {', '.join(missing)}"
+                )
         n_rotors = allocator.n_rotors
         inertia = check_nonnegative(rotor_inertia, "rotor_inertia")
         substeps = max(1, math.ceil(self._dt / motor.tau - 1e-9))
@@ -426,7 +437,13 @@ class BatchQuadrotor:
         self._control_size = n_rotors
 
     def _make_fleet(
-        self, allocator: Any, omega_min: Any, omega_max: Any, callback: Any, frame: Any
+        self,
+        allocator: Any,
+        omega_min: Any,
+        omega_max: Any,
+        callback: Any,
+        frame: Any,
+        aero: AeroOptions | None,
     ) -> Fleet:
         shared = self._params if isinstance(self._params, QuadrotorParameters) else None
         default_mixer, default_omega_max = rotor_defaults(
@@ -454,19 +471,45 @@ class BatchQuadrotor:
             raise TypeError(
                 f"damage_event_callback must be callable or None, got {type(callback).__name__}"
             )
+        motor = self._motor
+        lag = None if motor is None else np.array([motor.tau, motor.rate_max, self._lag[2], 0.0])
+        kernels = vehicle_kernels(
+            attitude="quaternion" if self._quaternion else "euler",
+            integrator=self._integrator,
+            aero=None if aero is None else aero.as_array(),
+            lag=lag,
+        )
         return Fleet(
             self._n, dt=self._dt, method=self._method_id, params=self._param_table,
             allocator=allocator, omega_bounds=(w_min, w_max),
             virtual=self._command == "virtual", callback=callback, t0=self._t0,
+            kernels=kernels, motor=motor, turbulence=self._turbulence,
+            spin=None if motor is None else np.asarray(allocator.rotor_spin, dtype=np.float64),
+            omega0=None if motor is None else self._w0,
         )  # fmt: skip
 
     def _rearm(self) -> None:
         fleet = self._fleet
         for i in range(self._n):
-            fleet.reset(i, self._x0[i], self._profiles[i])
+            # Vehicle i flies the turbulence series of seed + i: every run repeats it.
+            seed = None if self._turbulence is None else self._turbulence.seed + i
+            fleet.reset(i, self._x0[i], self._profiles[i], seed)
 
     # ------------------------------------------------------------------ validation
     def _check_states(self, value: Any, name: str) -> np.ndarray:
+        if self._quaternion:
+            arr = batch_states(value, name, self._n, QUATERNION_STATE_SIZE)
+            quat = arr[:, 6:10]
+            norm = np.sqrt(np.sum(quat * quat, axis=1))
+            bad = np.flatnonzero(np.abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE)
+            if bad.size:
+                raise ValueError(
+                    f"{name}: vehicles {bad[:10].tolist()} have a quaternion [q_w, q_x, q_y, q_z] "
+                    f"of norm {norm[bad[:10]].tolist()}, not unit (within "
+                    f"{QUATERNION_NORM_TOLERANCE})"
+                )
+            arr[:, 6:10] = quat / norm[:, None]
+            return arr
         arr = batch_states(value, name, self._n, STATE_SIZE)
         theta = arr[:, STATE_INDEX["theta"]]
         locked = np.flatnonzero(np.abs(np.cos(theta)) < GIMBAL_LOCK_COS_THRESHOLD)
@@ -526,6 +569,9 @@ class BatchQuadrotor:
             history[0] = fleet.x
         for step in range(n_steps):
             commands = np.ascontiguousarray(u3[step if u3.shape[0] > 1 else 0])
+            if self._motor is not None:
+                # Speed commands enter the rotor path as squares (exact: sqrt(w * w) == |w|).
+                commands = commands * commands
             stepped = self._status == VehicleStatus.OK
             status = fleet.step(commands, stepped)["status"]
             failed = stepped & (status != VehicleStatus.OK)
@@ -534,6 +580,8 @@ class BatchQuadrotor:
                 history[step + 1] = fleet.x
         self._x[...] = fleet.x
         self._steps_done[...] = fleet.k
+        if self._motor is not None:
+            self._w[...] = fleet.rotor_speed
         self._k += n_steps
 
     def step(self, u: Any) -> np.ndarray:
@@ -557,7 +605,7 @@ class BatchQuadrotor:
             If ``u`` has the wrong shape or a non-finite entry (no vehicle moves).
         """
         u3 = self._check_controls(u, "u", None)
-        self._advance(u3, 1, np.empty((0, self._n, STATE_SIZE)))
+        self._advance(u3, 1, np.empty((0, self._n, self._x.shape[1])))
         return self._x.copy()
 
     def rollout(self, u: Any, n_steps: int, *, return_history: bool = True) -> np.ndarray:
@@ -589,7 +637,7 @@ class BatchQuadrotor:
         """
         n_steps = check_nonnegative_int(n_steps, "n_steps")
         u3 = self._check_controls(u, "u", n_steps)
-        shape = (n_steps + 1 if return_history else 0, self._n, STATE_SIZE)
+        shape = (n_steps + 1 if return_history else 0, self._n, self._x.shape[1])
         history = np.empty(shape)
         self._advance(u3, n_steps, history)
         return history if return_history else self._x.copy()
@@ -617,7 +665,7 @@ class BatchQuadrotor:
     # ------------------------------------------------------------------ read-only views
     @property
     def states(self) -> np.ndarray:
-        """Current states, (N, 12) float64 (a copy)."""
+        """Current states, (N, 12) float64, or (N, 13) with quaternions (a copy)."""
         return self._x.copy()
 
     @property

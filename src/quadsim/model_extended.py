@@ -5,7 +5,7 @@ It is :class:`~quadsim.model.NonlinearQuadrotor` (same state, history, errors an
 lag (:class:`~quadsim.rotors.MotorLag`) that makes the rotor speeds part of the state. A step with
 every term off, no external wrench and no motor runs the spec's own kernel
 (:func:`quadsim._kernels.step_into`), so it is the spec model bit for bit; otherwise it runs
-:func:`quadsim._ext_kernels.ext_step_into`, or :func:`quadsim._rotor_kernels.lag_step_into` with
+:func:`quadsim._ext_kernels.ext_step_into`, or :func:`quadsim._vehicle_kernels.vehicle_piece` with
 the motor on.
 """
 
@@ -364,7 +364,7 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
         t = self.time
         u = self._u_stage
         _vehicle_kernels.delivered_into(
-            omega0, omega_cmd, t, 0.0, kern.lag, self._mix, self._healthy_rows,
+            omega0, omega_cmd, t, 0.0, kern.lag, self._mix, self._spin, self._healthy_rows,
             self._omega_sq_eff, u,
         )  # fmt: skip
         self._controls[k] = u
