@@ -11,12 +11,14 @@ from quadsim.control.cascade import (
     cascade_control,
     cascade_init,
 )
+from quadsim.control.fdi import DetectorSpec, RotorFaultDetector, chi2_one_threshold
 from quadsim.control.ftc import (
     FTCGains,
     FTCState,
     declare_rotor_loss,
     ftc_control,
     ftc_init,
+    reduced_attitude_linearisation,
 )
 from quadsim.control.geometric import (
     GeometricGains,
@@ -40,6 +42,7 @@ from quadsim.control.reference import (
 __all__ = [
     "CascadeGains",
     "CascadeState",
+    "DetectorSpec",
     "FTCGains",
     "FTCState",
     "GeometricGains",
@@ -49,8 +52,10 @@ __all__ = [
     "KinematicState",
     "LQRGains",
     "Reference",
+    "RotorFaultDetector",
     "cascade_control",
     "cascade_init",
+    "chi2_one_threshold",
     "circle_reference",
     "declare_rotor_loss",
     "design_lqr",
@@ -67,6 +72,7 @@ __all__ = [
     "lemniscate_reference",
     "linearize",
     "lqr_control",
+    "reduced_attitude_linearisation",
     "step_reference",
     "torque_authority",
     "virtual_to_rotor",
