@@ -62,7 +62,7 @@ def test_healthy_statistic_is_chi_square_with_one_degree_of_freedom():
     rng = np.random.default_rng(3)
     stats = []
     for k, (gyro, accel, speeds) in enumerate(_hover_readings(vehicle, n, 3000, rng)):
-        detector.update(gyro, accel, speeds, speeds)
+        detector.update(gyro, accel, speeds)
         if k >= 10 and k % 10 == 0:  # windows that share no reading
             stats.append(detector.statistics.copy())
     stats = np.concatenate(stats)  # (windows * vehicles, rotors), 15 000 per rotor
@@ -103,16 +103,33 @@ def test_no_fault_no_declaration_in_a_healthy_flight():
     assert (res.declared_rotor == -1).all()
 
 
+def test_evaluation_prints_its_figures(capsys):
+    """The evaluation of the docs on a tiny budget: one complete and one partial fault."""
+    from quadsim.scenarios.fdi import evaluate_detector, main
+
+    figures = evaluate_detector(2, 2.0, vehicles=2, seed=4)
+    assert figures["detected"] == 1.0 and figures["isolated"] == 1.0
+    assert 0.0 < figures["detection_ms_max"] < 40.0
+    assert figures["mu_error_max"] < 0.05
+    assert figures["false_alarms"] == 0.0
+    assert figures["healthy_hours"] == pytest.approx(2.0 / 3600.0)
+    with pytest.raises(ValueError, match="runs must be an even integer"):
+        evaluate_detector(3, 1.0)
+    with pytest.raises(SystemExit):
+        main(["--bogus"])
+    capsys.readouterr()
+
+
 def test_bad_readings_and_settings_are_refused():
     vehicle = mueller_vehicle()
     detector = detector_for(vehicle, 2)
-    good = np.zeros((2, 3)), np.zeros((2, 3)), np.ones((2, 4)), np.ones((2, 4))
+    good = np.zeros((2, 3)), np.zeros((2, 3)), np.ones((2, 4))
     with pytest.raises(ValueError, match=r"gyro must have shape \(2, 3\)"):
         detector.update(np.zeros(3), *good[1:])
     bad = np.ones((2, 4))
     bad[1, 2] = np.nan
     with pytest.raises(ValueError, match="omega_meas must be finite"):
-        detector.update(*good[:3], bad)
+        detector.update(*good[:2], bad)
     for kwargs, match in (
         ({"window_steps": 0}, "window_steps"),
         ({"confirm_steps": 1.5}, "confirm_steps"),

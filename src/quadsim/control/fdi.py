@@ -246,7 +246,7 @@ class RotorFaultDetector:
         """(n_vehicles, n_rotors): ``Lambda_i`` of every hypothesis at the last step."""
 
     def update(
-        self, gyro: Any, accel: Any, omega_cmd: Any, omega_meas: Any
+        self, gyro: Any, accel: Any, omega_meas: Any
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Take one step of readings; return ``(declared, rotor, effectiveness)``.
 
@@ -256,11 +256,10 @@ class RotorFaultDetector:
             Body rates read by the gyro, rad/s (body FRD), at this step.
         accel : array_like, shape (n_vehicles, 3)
             Specific force read by the accelerometer over the last step, m/s^2 (body FRD).
-        omega_cmd : array_like, shape (n_vehicles, n_rotors)
-            Commanded rotor speeds of the last step, rad/s (a declared fault is held; the
-            commands are not needed by the residuals, which use the measured speeds).
         omega_meas : array_like, shape (n_vehicles, n_rotors)
-            Rotor speeds read by the speed sensors over the last step, rad/s.
+            Rotor speeds read by the speed sensors over the last step, rad/s. (The commanded
+            speeds are not an input: a motor that has lost its propeller still follows its
+            command, so only the wrench the measured speeds should give reveals the loss.)
 
         Returns
         -------
@@ -276,8 +275,7 @@ class RotorFaultDetector:
         n, m, w = self._n, self._n_rotors, self._spec.window_steps
         readings = []
         for value, name, size in (
-            (gyro, "gyro", 3), (accel, "accel", 3), (omega_cmd, "omega_cmd", m),
-            (omega_meas, "omega_meas", m),
+            (gyro, "gyro", 3), (accel, "accel", 3), (omega_meas, "omega_meas", m),
         ):  # fmt: skip
             arr = np.asarray(value, dtype=np.float64)
             if arr.shape != (n, size):
@@ -285,7 +283,7 @@ class RotorFaultDetector:
             if not np.isfinite(arr).all():
                 raise ValueError(f"{name} must be finite")
             readings.append(arr)
-        omega, f_b, _, speeds = readings
+        omega, f_b, speeds = readings
         k = self._k
         self._gyro[k % (w + 1)] = omega
         speed2 = speeds**2

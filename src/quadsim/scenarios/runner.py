@@ -313,7 +313,6 @@ def _fly(vehicle, controller, trajectory, x, duration, dt, profiles, detection_d
     speed_log = np.empty((steps + 1, n, 4))
     speed_log[0] = speeds
     refs = []
-    command_prev = np.full((n, 4), hover**2)
     sensors = []
     if detector is not None:
         detector.reset()
@@ -329,7 +328,7 @@ def _fly(vehicle, controller, trajectory, x, duration, dt, profiles, detection_d
         refs.append(ref)
         if detector is not None and k > 0:
             gyro, accel, measured = _readings(sensors, x_prev, x, speeds, dt)
-            flags, rotor_ids, _ = detector.update(gyro, accel, np.sqrt(command_prev), measured)
+            flags, rotor_ids, _ = detector.update(gyro, accel, measured)
             newly = ~detected & flags & ~failed
         else:
             newly = ~detected & (t >= detect_at - 1e-12)
@@ -363,7 +362,6 @@ def _fly(vehicle, controller, trajectory, x, duration, dt, profiles, detection_d
             omega_sq = np.where(np.isfinite(omega_sq), omega_sq, 0.0)
             action = omega_sq
         omega_sq_log[k] = omega_sq
-        command_prev = np.maximum(omega_sq, 0.0)
         obs, _, terminated, _, info = env.step(action)
         if "rotor_speed" in info:
             speeds = np.where(failed[:, None], speeds, info["rotor_speed"])
