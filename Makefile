@@ -8,7 +8,7 @@ TORCH_VERSION ?= 2.13.0
 # The HTML report's tests open it in Debian's Chromium (driven by playwright; no browser download).
 CHROMIUM := /usr/bin/chromium
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test bench lint clean ftc-benchmark fdi-figures
 
 $(CHROMIUM):
 	@if [ "$$(id -u)" != 0 ]; then echo "$(CHROMIUM) is missing: run 'make test' as root, or 'apt-get install chromium'" >&2; exit 1; fi
@@ -34,6 +34,14 @@ test: lint $(CHROMIUM)
 
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py
+
+# The FTC benchmark's table and figures in docs/ (minutes; the tests run only --quick).
+ftc-benchmark: $(STAMP)
+	$(VENV)/bin/quadsim benchmark-ftc --out docs/figures/ftc --record docs/ftc-benchmark.md
+
+# The rotor fault detector's figures (docs/ftc-benchmark.md, "Fault detection").
+fdi-figures: $(STAMP)
+	$(PY) -m quadsim.scenarios.fdi
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .ruff_cache .hypothesis
