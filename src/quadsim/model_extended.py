@@ -340,6 +340,22 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
             high = max(self._battery.speed_cap(high, self._soc[self._k]), motor.omega_min)
         return np.clip(omega, motor.omega_min, high)
 
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle the rows used, the rotor buffers' too (they grow back on the next step)."""
+        state = super().__getstate__()
+        if self._motor is not None:
+            k = self._k
+            state["_rotor_states"] = self._rotor_states[: k + 1].copy()
+            state["_soc"] = self._soc[: k + 1].copy()
+            state["_rotor_cmds"] = self._rotor_cmds[:k].copy()
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Rebuild the buffers around the pickled rows."""
+        super().__setstate__(state)
+        if self._motor is not None:
+            self._grow_rotors()
+
     def _grow_rotors(self) -> None:
         capacity = self._controls.shape[0]
         k = self._k

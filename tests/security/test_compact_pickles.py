@@ -93,3 +93,25 @@ def test_batch_pickle_has_no_history_and_continues():
     assert len(pickle.dumps(batch)) == pytest.approx(size, abs=64)
     twin = pickle.loads(pickle.dumps(batch))
     np.testing.assert_array_equal(batch.rollout(command(0), 50), twin.rollout(command(0), 50))
+
+
+def test_a_motor_lag_model_pickles_its_rotor_rows_used_too():
+    import pickle
+
+    from quadsim.model_extended import ExtendedQuadrotor
+    from quadsim.rotors import MotorLag
+
+    model = ExtendedQuadrotor(np.zeros(12), motor=MotorLag())
+    sizes = []
+    for n in (10, 110):
+        while model.step_count < n:
+            model.run_step([14.715, 0.0, 0.0, 0.0])
+        sizes.append(len(pickle.dumps(model)))
+    # Per step: state 12, control 4, rotor speeds 4, commands 4 and charge 1 float64 = 200 B.
+    assert sizes[1] - sizes[0] == pytest.approx(100 * 200, abs=64)
+    copy = pickle.loads(pickle.dumps(model))
+    for _ in range(1500):  # past the initial buffer: both grow the same way
+        model.run_step([14.8, 0.01, 0.0, 0.0])
+        copy.run_step([14.8, 0.01, 0.0, 0.0])
+    np.testing.assert_array_equal(copy.state_history, model.state_history)
+    np.testing.assert_array_equal(copy.rotor_speed_history, model.rotor_speed_history)
