@@ -96,8 +96,6 @@ def test_batch_pickle_has_no_history_and_continues():
 
 
 def test_a_motor_lag_model_pickles_its_rotor_rows_used_too():
-    import pickle
-
     from quadsim.model_extended import ExtendedQuadrotor
     from quadsim.rotors import MotorLag
 
