@@ -1,4 +1,4 @@
-"""Task envs: seeded determinism, reward = sum of its terms, safe-set termination, faults."""
+"""Task envs: seeded determinism, the reward's closed form, safe-set termination, faults."""
 
 import gymnasium as gym
 import numpy as np
@@ -11,11 +11,17 @@ def _rollout(env, seed, steps=200):
     obs, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     trace = [obs]
+    target = np.array([0.0, 0.0, -5.0])  # the default target
     for _ in range(steps):
-        obs, reward, term, trunc, info = env.step(rng.uniform(-0.3, 0.3, 4).astype(np.float32))
+        a = rng.uniform(-0.3, 0.3, 4).astype(np.float32)
+        obs, reward, term, trunc, info = env.step(a)
         trace.append(obs)
-        terms = info["reward_terms"]
-        assert reward == sum(terms.values())
+        # The env card's reward from the physics state and the action, written out here.
+        x, a = env.unwrapped.sim.state, a.astype(np.float64)
+        e = x[0:3] - target
+        expected = 1.0 - np.sqrt(e @ e) - 0.5 * (x[6] ** 2 + x[7] ** 2)
+        expected -= 0.05 * (x[9:12] @ x[9:12]) + 0.01 * (a @ a) + (100.0 if term else 0.0)
+        assert reward == pytest.approx(expected, rel=1e-12, abs=1e-12)
         if term or trunc:
             break
     return np.array(trace), info
