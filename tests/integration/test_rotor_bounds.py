@@ -1,0 +1,95 @@
+"""A lower rotor bound omega_min > 0 on every front-end: applied as omega_min**2 on the squares.
+
+Each front-end is stepped once with commands that straddle both bounds; the expected next
+state is the rigid body driven by ``M @ clip(w2, omega_min**2, omega_max**2)``, the clip
+computed here by hand (``OMEGA_MIN**2`` written out as 90000). A bound applied to the squares
+as ``omega_min`` itself (300 (rad/s)^2) or not at all changes the thrust of a clipped rotor by
+k_T * 9e4 = 0.675 N, far above the tolerance.
+"""
+
+import gymnasium as gym
+import numpy as np
+
+from quadsim import (
+    BatchQuadrotor,
+    ExtendedQuadrotor,
+    MotorLag,
+    NonlinearQuadrotor,
+    NonlinearQuadrotorEnv,
+    default_allocator,
+    default_parameters,
+)
+
+OMEGA_MIN, OMEGA_MAX = 300.0, 950.0
+LO, HI = 90_000.0, 902_500.0  # 300^2 and 950^2, by hand
+X0 = np.array([0.0, 0.0, -10.0, 0.5, -0.2, 0.1, 0.05, -0.04, 0.3, 0.2, -0.1, 0.05])
+ROTOR = np.array([100.0**2, 500.0**2, 990.0**2, 0.0])  # below, inside, above, at zero
+DT = 0.01
+
+
+def _alloc():
+    return default_allocator(default_parameters())
+
+
+def _expected_state(w2_clipped):
+    model = NonlinearQuadrotor(X0, dt=DT)
+    return model.run_step(np.asarray(_alloc().matrix) @ w2_clipped)
+
+
+def _clipped(w2):
+    return np.minimum(np.maximum(w2, LO), HI)
+
+
+def test_hand_clip_is_the_squares():
+    np.testing.assert_array_equal(_clipped(ROTOR), [LO, 250_000.0, HI, LO])
+
+
+def test_env_rotor_and_virtual_actions():
+    env = NonlinearQuadrotorEnv(X0, 5, action_space="rotor", omega_min=OMEGA_MIN,
+                                omega_max=OMEGA_MAX)  # fmt: skip
+    env.reset()
+    assert env.action_space.low[0] == LO and env.action_space.high[0] == HI
+    state, *_ = env.step(ROTOR)
+    np.testing.assert_allclose(state, _expected_state(_clipped(ROTOR)), rtol=1e-12, atol=1e-12)
+
+    env = NonlinearQuadrotorEnv(X0, 5, omega_min=OMEGA_MIN, omega_max=OMEGA_MAX)
+    env.reset()
+    virtual = np.asarray(_alloc().matrix) @ ROTOR  # its rotor squares are ROTOR
+    state, _, _, _, info = env.step(virtual)
+    assert info["saturated"]
+    w2 = _clipped(np.asarray(_alloc().matrix_inverse) @ virtual)
+    np.testing.assert_allclose(state, _expected_state(w2), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(info["u_virtual_eff"], np.asarray(_alloc().matrix) @ w2,
+                               rtol=1e-12, atol=1e-12)  # fmt: skip
+
+
+def test_batch_rotor_commands():
+    batch = BatchQuadrotor(3, X0, dt=DT, command="rotor", omega_min=OMEGA_MIN,
+                           omega_max=OMEGA_MAX)  # fmt: skip
+    commands = np.stack([ROTOR, ROTOR[::-1], np.full(4, 400.0**2)])
+    states = batch.step(commands)
+    for i in range(3):
+        expected = _expected_state(_clipped(commands[i]))
+        np.testing.assert_allclose(states[i], expected, rtol=1e-12, atol=1e-12)
+
+
+def test_vector_env_rotor_actions():
+    envs = gym.make_vec("NonlinearQuadrotor-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        initial_state=X0, number_time_steps=5, action_space="rotor",
+                        omega_min=OMEGA_MIN, omega_max=OMEGA_MAX)  # fmt: skip
+    envs.reset(seed=0)
+    actions = np.stack([ROTOR, ROTOR[::-1]])
+    states, *_ = envs.step(actions)
+    for i in range(2):
+        expected = _expected_state(_clipped(actions[i]))
+        np.testing.assert_allclose(states[i], expected, rtol=1e-12, atol=1e-12)
+    envs.close()
+
+
+def test_model_with_motor_clips_the_speed_command_at_omega_min():
+    # ExtendedQuadrotor takes rotor speeds squared with a motor; the speed command is
+    # sqrt(w2) clipped to [omega_min, omega_max], i.e. w2 clipped to the squares.
+    motor = MotorLag(tau=0.02, omega_min=OMEGA_MIN, omega_max=OMEGA_MAX)
+    model = ExtendedQuadrotor(X0, dt=DT, motor=motor, command="omega_sq")
+    model.run_step(ROTOR)
+    np.testing.assert_allclose(model.rotor_command_history[-1] ** 2, _clipped(ROTOR), rtol=1e-14)
