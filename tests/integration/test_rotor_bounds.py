@@ -74,9 +74,11 @@ def test_batch_rotor_commands():
 
 
 def test_vector_env_rotor_actions():
-    envs = gym.make_vec("NonlinearQuadrotor-v0", num_envs=2, vectorization_mode="vector_entry_point",
-                        initial_state=X0, number_time_steps=5, action_space="rotor",
-                        omega_min=OMEGA_MIN, omega_max=OMEGA_MAX)  # fmt: skip
+    envs = gym.make_vec(
+        "NonlinearQuadrotor-v0", num_envs=2, vectorization_mode="vector_entry_point",
+        initial_state=X0, number_time_steps=5, action_space="rotor",
+        omega_min=OMEGA_MIN, omega_max=OMEGA_MAX,
+    )  # fmt: skip
     envs.reset(seed=0)
     actions = np.stack([ROTOR, ROTOR[::-1]])
     states, *_ = envs.step(actions)
