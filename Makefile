@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-stamp
 # A CPU build of PyTorch for the rl extra (an unpinned torch would pull a multi-GB CUDA build).
 TORCH_VERSION ?= 2.13.0
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test bench lint clean mutation
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,14 @@ test: lint
 
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py
+
+# Mutation score of the physics modules (slow, outside `make test`): tools/mutation.py,
+# report in out/mutation/report.md. MUTANTS per module, SEED, JOBS parallel mutants.
+MUTANTS ?= 15
+SEED ?= 2026
+JOBS ?= 1
+mutation: $(STAMP)
+	$(PY) tools/mutation.py --per-module $(MUTANTS) --seed $(SEED) -j $(JOBS) --out out/mutation
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .ruff_cache .hypothesis

@@ -1,0 +1,402 @@
+"""A small mutation-testing runner for quadsim: plant one bug at a time, run the module's tests.
+
+Why our own runner: Numba caches compiled code beside the sources (and inlines
+``register_jitable`` functions into kernels of other files), so a mutant must run on a fresh copy
+of ``src`` with its own empty ``NUMBA_CACHE_DIR``, or a stale compiled kernel hides it.
+
+Each mutant changes one expression of one module (AST-located, rewritten in the source text):
+
+``arith``      ``+ <-> -``, ``* <-> /``, ``** -> *``
+``compare``    ``< <-> <=``, ``> <-> >=`` (boundary shift), ``< <-> >`` (swap), ``== <-> !=``
+``sign``       ``-x -> x``
+``const``      a number ``c`` becomes ``c + 1`` (integers, zero) or ``1.5 c`` (other floats)
+``drop``       ``a + b`` or ``a - b`` becomes ``a`` (a dropped term)
+
+Not mutated: docstrings, strings, f-strings, ``raise`` statements (error messages and the
+conditions are the validation code, outside the physics this measures), annotations and
+``__all__``. Sites are sampled per module with ``random.Random(f"{seed}:{module}")``, so the
+same seed gives the same mutants. A mutant is *killed* when its tests fail or time out,
+*survives* when they pass; :data:`EQUIVALENT` names the mutants reviewed as equivalent (no
+observable change) or accepted, each with its reason.
+
+Usage: ``python tools/mutation.py [--per-module 15] [--seed 2026] [-j 1] [--out out/mutation]
+[--modules src/quadsim/wind.py ...]``; it writes ``report.md`` and ``results.json`` in ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import functools
+import json
+import os
+import random
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+_VALIDATION = "tests/validation/"
+_UNIT = "tests/unit/"
+_INTEGRATION = "tests/integration/"
+
+MODULE_TESTS: dict[str, tuple[str, ...]] = {
+    "src/quadsim/dynamics/euler6dof.py": (
+        _UNIT + "test_model.py",
+        _UNIT + "test_ode_properties.py",
+        _VALIDATION + "test_analytic.py",
+        _VALIDATION + "test_invariants.py",
+        _VALIDATION + "test_independent_reference.py",
+        _VALIDATION + "test_scipy_reference.py",
+    ),
+    "src/quadsim/dynamics/quaternion.py": (
+        _UNIT + "test_model_quaternion.py",
+        _VALIDATION + "test_quaternion.py",
+    ),
+    "src/quadsim/dynamics/rotor_effectiveness.py": (
+        _UNIT + "test_damage_events.py",
+        _VALIDATION + "test_damage_reference.py",
+    ),
+    "src/quadsim/allocation.py": (_UNIT + "test_allocation.py",),
+    "src/quadsim/frames.py": (_UNIT + "test_frames.py", _UNIT + "test_allocation.py"),
+    "src/quadsim/_allocation_kernels.py": (_UNIT + "test_allocation.py", _UNIT + "test_frames.py"),
+    "src/quadsim/saturation.py": (
+        _UNIT + "test_saturation.py",
+        _UNIT + "test_saturation_reference.py",
+    ),
+    "src/quadsim/damage/events.py": (
+        _UNIT + "test_damage_events.py",
+        _VALIDATION + "test_damage_reference.py",
+    ),
+    "src/quadsim/damage/manager.py": (
+        _UNIT + "test_damage_manager.py",
+        _VALIDATION + "test_damage_reference.py",
+    ),
+    "src/quadsim/damage/state.py": (
+        _UNIT + "test_damage_manager.py",
+        _UNIT + "test_damage_events.py",
+    ),
+    "src/quadsim/damage/profile.py": (_UNIT + "test_damage_events.py",),
+    "src/quadsim/rotors.py": (_VALIDATION + "test_rotors.py", _VALIDATION + "test_rotor_model.py"),
+    "src/quadsim/wind.py": (_VALIDATION + "test_dryden.py", _VALIDATION + "test_aero.py"),
+    "src/quadsim/relaxed_hover.py": (
+        _VALIDATION + "test_relaxed_hover.py",
+        _VALIDATION + "test_relaxed_hover_equilibrium.py",
+    ),
+    "src/quadsim/envs/quadrotor.py": (
+        _INTEGRATION + "test_env.py",
+        _VALIDATION + "test_env_event_timing.py",
+        _INTEGRATION + "test_rotor_bounds.py",
+    ),
+    "src/quadsim/rotor_path.py": (
+        _VALIDATION + "test_env_event_timing.py",
+        _INTEGRATION + "test_frames_env.py",
+    ),
+    "src/quadsim/envs/tasks.py": (
+        _INTEGRATION + "test_task_envs.py",
+        _INTEGRATION + "test_task_rewards.py",
+    ),
+}
+"""Each measured module and the tests that should kill its mutants (its own, not the suite)."""
+
+EQUIVALENT: dict[str, str] = {}
+"""Mutant id -> why it is equivalent (no observable change) or accepted; filled after review."""
+
+_ARITH = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult,
+          ast.Pow: ast.Mult}  # fmt: skip
+_BOUNDARY = {ast.Lt: ast.LtE, ast.LtE: ast.Lt, ast.Gt: ast.GtE, ast.GtE: ast.Gt,
+             ast.Eq: ast.NotEq, ast.NotEq: ast.Eq}  # fmt: skip
+_SWAP = {ast.Lt: ast.Gt, ast.Gt: ast.Lt, ast.LtE: ast.GtE, ast.GtE: ast.LtE}
+
+
+@dataclasses.dataclass(frozen=True)
+class Mutant:
+    """One planted change: ``module`` (path from the repository root), where, what."""
+
+    module: str
+    line: int
+    col: int
+    end_line: int
+    end_col: int
+    operator: str
+    original: str
+    replacement: str
+
+    @property
+    def ident(self) -> str:
+        """Stable id: ``module:line:col:operator:replacement``."""
+        return f"{self.module}:{self.line}:{self.col}:{self.operator}:{self.replacement}"
+
+
+def _skipped_nodes(tree: ast.AST) -> set[int]:
+    """Ids of the nodes under docstrings, raises, annotations, f-strings and ``__all__``."""
+    skip: set[int] = set()
+
+    def mark(node: ast.AST | None) -> None:
+        if node is not None:
+            skip.update(id(sub) for sub in ast.walk(node))
+
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Raise | ast.JoinedStr | ast.Assert):
+            mark(node)
+        elif isinstance(node, ast.AnnAssign | ast.arg):
+            mark(node.annotation)
+        elif isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            mark(node.returns)
+        elif isinstance(node, ast.Assign) and any(
+            isinstance(t, ast.Name) and t.id == "__all__" for t in node.targets
+        ):
+            mark(node)
+        if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+                mark(body[0])
+        if isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant):
+            mark(node)  # attribute docstrings
+    return skip
+
+
+def _perturbed(value: int | float) -> int | float:
+    if isinstance(value, int) or value == 0.0:
+        return value + 1
+    return value * 1.5
+
+
+def _candidates(node: ast.AST) -> Iterator[tuple[str, ast.AST]]:
+    """Yield the mutated copies of ``node`` as (operator name, new node)."""
+    if isinstance(node, ast.BinOp) and type(node.op) in _ARITH:
+        yield "arith", ast.BinOp(node.left, _ARITH[type(node.op)](), node.right)
+        if isinstance(node.op, ast.Add | ast.Sub):
+            yield "drop", node.left
+    elif isinstance(node, ast.Compare) and len(node.ops) == 1:
+        op = type(node.ops[0])
+        if op in _BOUNDARY:
+            yield "compare", ast.Compare(node.left, [_BOUNDARY[op]()], node.comparators)
+        if op in _SWAP:
+            yield "compare", ast.Compare(node.left, [_SWAP[op]()], node.comparators)
+    elif isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+        if not isinstance(node.operand, ast.Constant):  # -1.0 is a constant, perturbed below
+            yield "sign", node.operand
+    elif (
+        isinstance(node, ast.Constant)
+        and isinstance(node.value, int | float)
+        and not isinstance(node.value, bool)
+    ):
+        yield "const", ast.Constant(_perturbed(node.value))
+
+
+def find_mutants(source: str, module: str) -> list[Mutant]:
+    """Every mutant of ``source`` (the text of ``module``), in source order."""
+    tree = ast.parse(source)
+    skip = _skipped_nodes(tree)
+    out = []
+    for node in ast.walk(tree):
+        if id(node) in skip or not hasattr(node, "lineno"):
+            continue
+        if getattr(node, "ctx", None) is not None and not isinstance(node.ctx, ast.Load):
+            continue
+        original = ast.get_source_segment(source, node)
+        if original is None:
+            continue
+        for operator, new in _candidates(node):
+            where = (node.lineno, node.col_offset, node.end_lineno, node.end_col_offset)
+            out.append(Mutant(module, *where, operator, original, ast.unparse(new)))
+    out.sort(key=lambda m: (m.line, m.col, m.operator, m.replacement))
+    return out
+
+
+def apply_mutant(source: str, mutant: Mutant) -> str:
+    """Return ``source`` with the mutant's segment replaced (parenthesised) by its replacement."""
+    lines = source.splitlines(keepends=True)
+    offsets = [0]
+    for line in lines:
+        offsets.append(offsets[-1] + len(line.encode()))
+    data = source.encode()
+    start = offsets[mutant.line - 1] + mutant.col
+    end = offsets[mutant.end_line - 1] + mutant.end_col
+    if data[start:end].decode() != mutant.original:
+        raise ValueError(f"mutant {mutant.ident} does not match the source")
+    new = data[:start] + f"({mutant.replacement})".encode() + data[end:]
+    text = new.decode()
+    ast.parse(text)
+    return text
+
+
+def sample_mutants(mutants: Sequence[Mutant], k: int, seed: int, module: str) -> list[Mutant]:
+    """``k`` mutants drawn without replacement, deterministically from ``seed`` and ``module``."""
+    rng = random.Random(f"{seed}:{module}")
+    chosen = sorted(rng.sample(range(len(mutants)), min(k, len(mutants))))
+    return [mutants[i] for i in chosen]
+
+
+def run_tests(src_copy: Path, tests: Sequence[str], cwd: Path, timeout: float) -> tuple[str, float]:
+    """Run ``tests`` against the package in ``src_copy`` with a fresh Numba cache.
+
+    Returns ``("passed" | "failed" | "timeout", seconds)``.
+    """
+    cache = src_copy.parent / "numba_cache"
+    cache.mkdir(exist_ok=True)
+    env = dict(os.environ, PYTHONPATH=str(src_copy), NUMBA_CACHE_DIR=str(cache),
+               PYTHONDONTWRITEBYTECODE="1")  # fmt: skip
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:xdist", "-p", "no:cacheprovider",
+           *tests]  # fmt: skip
+    start = time.monotonic()
+    try:
+        proc = subprocess.run(
+            cmd, cwd=cwd, env=env, timeout=timeout, capture_output=True, text=True, check=False
+        )
+    except subprocess.TimeoutExpired:
+        return "timeout", time.monotonic() - start
+    return ("passed" if proc.returncode == 0 else "failed"), time.monotonic() - start
+
+
+def _fresh_copy(src: Path) -> Path:
+    tmp = Path(tempfile.mkdtemp(prefix="quadsim-mutant-"))
+    ignore = shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc", "*.pyc")
+    shutil.copytree(src, tmp / "src", ignore=ignore)
+    return tmp / "src"
+
+
+def run_mutant(
+    mutant: Mutant, root: Path, src_dir: str, tests: Sequence[str], timeout: float
+) -> dict:
+    """Run one mutant on a fresh copy of ``root / src_dir``; return its result record."""
+    copy = _fresh_copy(root / src_dir)
+    try:
+        target = copy / Path(mutant.module).relative_to(src_dir)
+        target.write_text(apply_mutant(target.read_text(), mutant))
+        outcome, seconds = run_tests(copy, tests, root, timeout)
+    finally:
+        shutil.rmtree(copy.parent, ignore_errors=True)
+    status = {"passed": "survived", "failed": "killed", "timeout": "killed"}[outcome]
+    if status == "survived" and mutant.ident in EQUIVALENT:
+        status = "equivalent"
+    return {**dataclasses.asdict(mutant), "id": mutant.ident, "status": status,
+            "outcome": outcome, "seconds": round(seconds, 1)}  # fmt: skip
+
+
+def baseline(root: Path, src_dir: str, tests: Sequence[str]) -> float:
+    """Run ``tests`` on an unmutated fresh copy; return its seconds or raise if they fail."""
+    copy = _fresh_copy(root / src_dir)
+    try:
+        outcome, seconds = run_tests(copy, tests, root, timeout=1800)
+    finally:
+        shutil.rmtree(copy.parent, ignore_errors=True)
+    if outcome != "passed":
+        raise RuntimeError(f"the unmutated tests {list(tests)} do not pass ({outcome})")
+    return seconds
+
+
+def run(
+    modules: dict[str, Sequence[str]],
+    per_module: int,
+    seed: int,
+    jobs: int,
+    root: Path = ROOT,
+    src_dir: str = "src",
+    only: Sequence[str] | None = None,
+    log=print,
+) -> list[dict]:
+    """Sample and run the mutants of every module; return their result records.
+
+    ``only``: run just the sampled mutants with these ids (to re-run survivors).
+    """
+    results: list[dict] = []
+    for module, tests in modules.items():
+        mutants = find_mutants((root / module).read_text(), module)
+        chosen = sample_mutants(mutants, per_module, seed, module)
+        if only is not None:
+            chosen = [m for m in chosen if m.ident in set(only)]
+            if not chosen:
+                continue
+        base = baseline(root, src_dir, tests)
+        timeout = 3.0 * base + 60.0
+        log(f"{module}: {len(chosen)} of {len(mutants)} sites, baseline {base:.0f} s")
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            job = functools.partial(
+                run_mutant, root=root, src_dir=src_dir, tests=tests, timeout=timeout
+            )
+            done = pool.map(job, chosen)
+            for record in done:
+                record["sites"] = len(mutants)
+                log(f"  {record['status']:10s} {record['id']}  ({record['seconds']} s)")
+                results.append(record)
+    return results
+
+
+def summarise(results: Sequence[dict]) -> dict[str, dict[str, int]]:
+    """Count per module the mutants, killed, survived, equivalent, and the score in percent."""
+    table: dict[str, dict] = {}
+    for r in results:
+        row = table.setdefault(r["module"], {"mutants": 0, "killed": 0, "survived": 0,
+                                              "equivalent": 0})  # fmt: skip
+        row["mutants"] += 1
+        row[r["status"]] += 1
+    total = {"mutants": 0, "killed": 0, "survived": 0, "equivalent": 0}
+    for row in table.values():
+        for key in total:
+            total[key] += row[key]
+    table["total"] = total
+    for row in table.values():
+        live = row["killed"] + row["survived"]
+        row["score"] = round(100.0 * row["killed"] / live, 1) if live else 100.0
+    return table
+
+
+def report(results: Sequence[dict], seed: int, per_module: int) -> str:
+    """Return the Markdown report: the table per module, then the survivors and equivalents."""
+    table = summarise(results)
+    lines = [
+        f"# Mutation report ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())})",
+        "",
+        f"Seed {seed}, up to {per_module} mutants per module.",
+        "",
+        "| module | mutants | killed | survived | equivalent | score (%) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for module, row in table.items():
+        lines.append(f"| {module} | {row['mutants']} | {row['killed']} | {row['survived']} | "
+                     f"{row['equivalent']} | {row['score']} |")  # fmt: skip
+    for status in ("survived", "equivalent"):
+        rows = [r for r in results if r["status"] == status]
+        if rows:
+            lines += ["", f"## {status.capitalize()}", ""]
+            for r in rows:
+                note = f": {EQUIVALENT[r['id']]}" if r["id"] in EQUIVALENT else ""
+                lines.append(f"- `{r['id']}`: `{r['original']}` -> `{r['replacement']}`{note}")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: run the sample, write ``report.md`` and ``results.json``."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--per-module", type=int, default=15)
+    parser.add_argument("--seed", type=int, default=2026)
+    parser.add_argument("-j", "--jobs", type=int, default=1)
+    parser.add_argument("--out", type=Path, default=ROOT / "out" / "mutation")
+    parser.add_argument("--modules", nargs="*", default=None, help="subset of MODULE_TESTS")
+    parser.add_argument("--only", nargs="*", default=None, help="run only these mutant ids")
+    args = parser.parse_args(argv)
+    names = args.modules or list(MODULE_TESTS)
+    unknown = sorted(set(names) - set(MODULE_TESTS))
+    if unknown:
+        parser.error(f"--modules: unknown {unknown}; expected some of {sorted(MODULE_TESTS)}")
+    modules = {name: MODULE_TESTS[name] for name in names}
+    results = run(modules, args.per_module, args.seed, args.jobs, only=args.only)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "results.json").write_text(json.dumps(results, indent=1))
+    text = report(results, args.seed, args.per_module)
+    (args.out / "report.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
