@@ -65,7 +65,11 @@ MODULE_TESTS: dict[str, tuple[str, ...]] = {
         _VALIDATION + "test_damage_reference.py",
     ),
     "src/quadsim/allocation.py": (_UNIT + "test_allocation.py",),
-    "src/quadsim/frames.py": (_UNIT + "test_frames.py", _UNIT + "test_allocation.py"),
+    "src/quadsim/frames.py": (
+        _UNIT + "test_frames.py",
+        _UNIT + "test_frame_presets.py",
+        _UNIT + "test_allocation.py",
+    ),
     "src/quadsim/_allocation_kernels.py": (_UNIT + "test_allocation.py", _UNIT + "test_frames.py"),
     "src/quadsim/saturation.py": (
         _UNIT + "test_saturation.py",
@@ -73,6 +77,7 @@ MODULE_TESTS: dict[str, tuple[str, ...]] = {
     ),
     "src/quadsim/damage/events.py": (
         _UNIT + "test_damage_events.py",
+        _UNIT + "test_damage_api.py",
         _VALIDATION + "test_damage_reference.py",
     ),
     "src/quadsim/damage/manager.py": (
@@ -82,9 +87,17 @@ MODULE_TESTS: dict[str, tuple[str, ...]] = {
     "src/quadsim/damage/state.py": (
         _UNIT + "test_damage_manager.py",
         _UNIT + "test_damage_events.py",
+        _UNIT + "test_damage_api.py",
     ),
-    "src/quadsim/damage/profile.py": (_UNIT + "test_damage_events.py",),
-    "src/quadsim/rotors.py": (_VALIDATION + "test_rotors.py", _VALIDATION + "test_rotor_model.py"),
+    "src/quadsim/damage/profile.py": (
+        _UNIT + "test_damage_events.py",
+        _UNIT + "test_damage_api.py",
+    ),
+    "src/quadsim/rotors.py": (
+        _VALIDATION + "test_rotors.py",
+        _VALIDATION + "test_rotor_model.py",
+        _UNIT + "test_battery_sag.py",
+    ),
     "src/quadsim/wind.py": (_VALIDATION + "test_dryden.py", _VALIDATION + "test_aero.py"),
     "src/quadsim/relaxed_hover.py": (
         _VALIDATION + "test_relaxed_hover.py",
