@@ -119,8 +119,42 @@ MODULE_TESTS: dict[str, tuple[str, ...]] = {
 }
 """Each measured module and the tests that should kill its mutants (its own, not the suite)."""
 
-EQUIVALENT: dict[str, str] = {}
-"""Mutant id -> why it is equivalent (no observable change) or accepted; filled after review."""
+EQUIVALENT: dict[str, str] = {
+    "src/quadsim/allocation.py:117:74:arith:self.k_M / spin": (
+        "equivalent: spin is +1 or -1, so k_M / spin == k_M * spin"
+    ),
+    "src/quadsim/allocation.py:136:32:arith:a / signs": (
+        "equivalent: the signs are +1 or -1, so a / signs == a * signs"
+    ),
+    "src/quadsim/damage/manager.py:142:26:const:2": (
+        "equivalent: the sequence number only breaks ties in the pending-event sort; steps of 2 "
+        "keep the same order"
+    ),
+    "src/quadsim/damage/manager.py:175:16:const:1.0": (
+        "equivalent: a guard of the no-event fast path; steps with dt < 1 s take the checked "
+        "path, which does the same with more checks (slower, same result)"
+    ),
+    "src/quadsim/damage/state.py:176:28:const:1.0": (
+        "equivalent: restore() sets mu_anchor = mu_floor = 1 and tau = inf, so the anchor time "
+        "does not enter mu (1 + 0 * exp(...)); start_decay sets its own anchor time"
+    ),
+    "src/quadsim/rotors.py:67:7:compare:abs(error) < knee": (
+        "equivalent: at |error| == tau * rate_max the ramp lasts 0 s and the ramp branch gives "
+        "the same exponential (the law is continuous at the knee)"
+    ),
+    "src/quadsim/rotor_path.py:84:59:arith:t_current + t_previous": (
+        "equivalent: RotorDamageManager.update checks dt >= 0 but does not use it otherwise; "
+        "times are >= 0, so the sum passes the same check"
+    ),
+    "src/quadsim/rotor_path.py:84:59:drop:t_current": (
+        "equivalent: as the sum above (dt is only checked to be >= 0)"
+    ),
+    "src/quadsim/saturation.py:83:15:const:1.5e-06": (
+        "accepted: the threshold below which a thrust coefficient counts as zero (priority); "
+        "real coefficients are 0 or O(1) of the largest, so 1e-6 and 1.5e-6 classify alike"
+    ),
+}
+"""Mutant id -> why it is equivalent (no observable change) or accepted, after review."""
 
 _ARITH = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult,
           ast.Pow: ast.Mult}  # fmt: skip

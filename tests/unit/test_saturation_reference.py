@@ -26,12 +26,12 @@ def _deliverable(v, unmix, lo, hi):
     return bool(np.all((lo <= w2) & (w2 <= hi)))
 
 
-def _gain(vector, sp, lo, hi, weak_fraction):
+def _gain(vector, sp, lo, hi, weak_fraction, strict=True):
     weak = weak_fraction * np.abs(vector).max()
     k_min = k_max = 0.0
     for v, s in zip(vector, sp, strict=True):
-        if v == 0.0 or abs(v) < weak:
-            continue  # no (or too weak) authority: leave this rotor out
+        if v == 0.0 or abs(v) < weak or (not strict and abs(v) == weak):
+            continue  # no (or too weak) authority: leave this rotor out (PX4: |v| < 0.2)
         for bound, violated in ((lo, s < lo), (hi, s > hi)):
             if violated:
                 k = (bound - s) / v
@@ -40,18 +40,18 @@ def _gain(vector, sp, lo, hi, weak_fraction):
 
 
 def _desaturate(sp, vector, lo, hi, increase_only, rules):
-    gain = _gain(vector, sp, lo, hi, rules["weak"])
+    gain = _gain(vector, sp, lo, hi, rules["weak"], rules["weak_strict"])
     if increase_only and gain < 0.0 and rules["reduce_only"]:
         return sp
     sp = sp + gain * vector
     if rules["second_pass"]:
-        sp = sp + 0.5 * _gain(vector, sp, lo, hi, rules["weak"]) * vector
+        sp = sp + 0.5 * _gain(vector, sp, lo, hi, rules["weak"], rules["weak_strict"]) * vector
     return sp
 
 
 PX4_RULES = {"reduce_only": True, "roll": True, "pitch": True, "yaw": True, "headroom": 0.15,
              "headroom_of_range": True, "final_thrust": True, "second_pass": True,
-             "weak": 0.2}  # fmt: skip
+             "weak": 0.2, "weak_strict": True}  # fmt: skip
 
 
 def px4_reference(v, unmix, lo, hi, **off):
@@ -122,19 +122,22 @@ def _battery(alloc, seed, n=150):
                             rng.normal(0.0, 0.25, n)])  # fmt: skip
 
 
-def _weak_quad_inverse():
-    """A quad_x inverse whose rotor 3 has a weak roll and pitch entry (1/10 of the others)."""
+def _weak_quad_inverse(factor):
+    """A quad_x inverse whose rotor 3 has weak roll and pitch entries (``factor`` of the rest)."""
     unmix = np.array(multirotor_frame("quad_x").matrix_inverse, dtype=float)
-    unmix[3, 1:3] *= 0.1
+    for j in (1, 2):  # factor * largest, rounded as the code rounds it
+        unmix[3, j] = np.sign(unmix[3, j]) * (factor * np.abs(unmix[:3, j]).max())
     return unmix
 
 
 UNMIXES = {
     "quad_x": np.asarray(multirotor_frame("quad_x").matrix_inverse),
     "hexa_x": np.asarray(multirotor_frame("hexa_x").matrix_inverse),
-    "quad_x_weak_rotor": _weak_quad_inverse(),
+    "quad_x_weak_rotor": _weak_quad_inverse(0.1),
+    "quad_x_edge_rotor": _weak_quad_inverse(0.2),  # exactly at PX4's threshold: still used
 }
-ALLOCS = {"quad_x": "quad_x", "hexa_x": "hexa_x", "quad_x_weak_rotor": "quad_x"}
+ALLOCS = {"quad_x": "quad_x", "hexa_x": "hexa_x", "quad_x_weak_rotor": "quad_x",
+          "quad_x_edge_rotor": "quad_x"}  # fmt: skip
 
 
 def _commands(name):
@@ -153,7 +156,7 @@ def test_px4_equals_its_transcription(name):
 @pytest.mark.parametrize("name", list(UNMIXES))
 def test_priority_equals_its_closed_form(name):
     unmix = UNMIXES[name]
-    if name == "quad_x_weak_rotor":
+    if name.startswith("quad_x_"):
         unmix = UNMIXES["quad_x"]  # the weak-entry rule is PX4's only
     commands = _commands(name)
     got = saturate_command(commands, unmix, OMEGA_MIN, OMEGA_MAX, "priority")
@@ -176,7 +179,7 @@ def _differs(reference, name, **off):
      ("quad_x", {"yaw": False}), ("quad_x", {"headroom": 0.0}),
      ("quad_x", {"headroom_of_range": False}), ("quad_x", {"final_thrust": False}),
      ("quad_x", {"second_pass": False}), ("hexa_x", {"second_pass": False}),
-     ("quad_x_weak_rotor", {"weak": 0.0})],
+     ("quad_x_weak_rotor", {"weak": 0.0}), ("quad_x_edge_rotor", {"weak_strict": False})],
 )  # fmt: skip
 def test_every_px4_rule_matters_in_the_battery(name, rule):
     assert _differs(px4_reference, name, **rule)
