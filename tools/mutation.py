@@ -349,12 +349,15 @@ def run(
     root: Path = ROOT,
     src_dir: str = "src",
     only: Sequence[str] | None = None,
-    log=print,
+    log=None,
 ) -> list[dict]:
     """Sample and run the mutants of every module; return their result records.
 
-    ``only``: run just the sampled mutants with these ids (to re-run survivors).
+    ``only``: run just the sampled mutants with these ids (to re-run survivors). ``log``:
+    called with each progress line (default: print, flushed).
     """
+    if log is None:
+        log = functools.partial(print, flush=True)
     results: list[dict] = []
     for module, tests in modules.items():
         mutants = find_mutants((root / module).read_text(), module)
