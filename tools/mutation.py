@@ -433,13 +433,47 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "mutation")
     parser.add_argument("--modules", nargs="*", default=None, help="subset of MODULE_TESTS")
     parser.add_argument("--only", nargs="*", default=None, help="run only these mutant ids")
+    parser.add_argument("--survivors-of", type=Path, default=None,
+                        help="re-run the survivors recorded in this results.json")  # fmt: skip
+    parser.add_argument("--merge", type=Path, nargs="+", default=None,
+                        help="run nothing: combine these results (later ones win)")  # fmt: skip
     args = parser.parse_args(argv)
+    if args.merge:
+        results = merge_results([json.loads(path.read_text()) for path in args.merge])
+        return _write(results, args)
     names = args.modules or list(MODULE_TESTS)
+    if args.survivors_of is not None:
+        previous = json.loads(args.survivors_of.read_text())
+        args.only = [r["id"] for r in previous if r["status"] == "survived"]
+        names = sorted({r["module"] for r in previous if r["status"] == "survived"})
     unknown = sorted(set(names) - set(MODULE_TESTS))
     if unknown:
         parser.error(f"--modules: unknown {unknown}; expected some of {sorted(MODULE_TESTS)}")
     modules = {name: MODULE_TESTS[name] for name in names}
     results = run(modules, args.per_module, args.seed, args.jobs, only=args.only)
+    return _write(results, args)
+
+
+def merge_results(runs: Sequence[Sequence[dict]]) -> list[dict]:
+    """Combine result lists, a later run's record of a mutant replacing an earlier one's.
+
+    The equivalent/survived status is re-read from :data:`EQUIVALENT`.
+    """
+    merged: dict[str, dict] = {}
+    for records in runs:
+        for r in records:
+            merged[r["id"]] = dict(r)
+    out = []
+    for r in merged.values():
+        if r["status"] in ("survived", "equivalent"):
+            r["status"] = "equivalent" if r["id"] in EQUIVALENT else "survived"
+        out.append(r)
+    order = {name: i for i, name in enumerate(MODULE_TESTS)}
+    out.sort(key=lambda r: (order.get(r["module"], len(order)), r["line"], r["col"], r["id"]))
+    return out
+
+
+def _write(results: list[dict], args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.json").write_text(json.dumps(results, indent=1))
     text = report(results, args.seed, args.per_module)

@@ -113,3 +113,12 @@ def test_a_hanging_mutant_counts_as_killed_by_the_timeout(mutation, toy):
     result = mutation.run_mutant(hang, root=toy, src_dir="src", tests=["tests/test_calc.py"],
                                  timeout=5)  # fmt: skip
     assert result["status"] == "killed" and result["outcome"] == "timeout"
+
+
+def test_merge_keeps_the_latest_record_and_rereads_the_equivalents(mutation, monkeypatch):
+    base = {"module": "m.py", "line": 1, "col": 0, "original": "a", "replacement": "b"}
+    first = [{**base, "id": "x", "status": "survived"}, {**base, "id": "y", "status": "survived"}]
+    second = [{**base, "id": "x", "status": "killed"}]
+    monkeypatch.setattr(mutation, "EQUIVALENT", {"y": "no observable change"})
+    merged = {r["id"]: r["status"] for r in mutation.merge_results([first, second])}
+    assert merged == {"x": "killed", "y": "equivalent"}
