@@ -98,7 +98,11 @@ MODULE_TESTS: dict[str, tuple[str, ...]] = {
         _VALIDATION + "test_rotor_model.py",
         _UNIT + "test_battery_sag.py",
     ),
-    "src/quadsim/wind.py": (_VALIDATION + "test_dryden.py", _VALIDATION + "test_aero.py"),
+    "src/quadsim/wind.py": (
+        _VALIDATION + "test_dryden.py",
+        _VALIDATION + "test_aero.py",
+        _UNIT + "test_wind_closed_forms.py",
+    ),
     "src/quadsim/relaxed_hover.py": (
         _VALIDATION + "test_relaxed_hover.py",
         _VALIDATION + "test_relaxed_hover_equilibrium.py",
