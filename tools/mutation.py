@@ -153,6 +153,13 @@ EQUIVALENT: dict[str, str] = {
     "src/quadsim/rotor_path.py:84:59:drop:t_current": (
         "equivalent: as the sum above (dt is only checked to be >= 0)"
     ),
+    "src/quadsim/relaxed_hover.py:44:13:const:1.5e-12": (
+        "accepted: the Newton stopping tolerance on the scaled residual; Newton converges "
+        "quadratically, so 1e-12 and 1.5e-12 stop at solutions that agree to rounding"
+    ),
+    "src/quadsim/relaxed_hover.py:108:48:const:2": (
+        "equivalent: the slice x[9 : 13] of a 12-vector is x[9 : 12]"
+    ),
     "src/quadsim/saturation.py:83:15:const:1.5e-06": (
         "accepted: the threshold below which a thrust coefficient counts as zero (priority); "
         "real coefficients are 0 or O(1) of the largest, so 1e-6 and 1.5e-6 classify alike"
