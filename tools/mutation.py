@@ -160,6 +160,13 @@ EQUIVALENT: dict[str, str] = {
     "src/quadsim/relaxed_hover.py:108:48:const:2": (
         "equivalent: the slice x[9 : 13] of a 12-vector is x[9 : 12]"
     ),
+    "src/quadsim/relaxed_hover.py:244:11:compare:np.abs(res).max() <= _TOLERANCE": (
+        "equivalent: a residual exactly equal to the stopping tolerance is a measure-zero case; "
+        "one more Newton step from there changes the solution by rounding"
+    ),
+    "src/quadsim/envs/quadrotor.py:363:31:const:6": (
+        "equivalent: a scratch buffer with one row more than the five stages the kernel uses"
+    ),
     "src/quadsim/saturation.py:83:15:const:1.5e-06": (
         "accepted: the threshold below which a thrust coefficient counts as zero (priority); "
         "real coefficients are 0 or O(1) of the largest, so 1e-6 and 1.5e-6 classify alike"

@@ -9,6 +9,7 @@ k_T * 9e4 = 0.675 N, far above the tolerance.
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
 from quadsim import (
     BatchQuadrotor,
@@ -95,3 +96,29 @@ def test_model_with_motor_clips_the_speed_command_at_omega_min():
     model = ExtendedQuadrotor(X0, dt=DT, motor=motor, command="omega_sq")
     model.run_step(ROTOR)
     np.testing.assert_allclose(model.rotor_command_history[-1] ** 2, _clipped(ROTOR), rtol=1e-14)
+
+
+def test_env_default_bounds_and_equal_bounds_refused():
+    env = NonlinearQuadrotorEnv(X0, 5, action_space="rotor")
+    assert env.omega_bounds == (0.0, 1000.0)
+    np.testing.assert_array_equal(env.action_space.low, 0.0)
+    np.testing.assert_array_equal(env.action_space.high, 1e6)
+    with pytest.raises(ValueError, match="omega_min must be < omega_max"):
+        NonlinearQuadrotorEnv(X0, 5, omega_min=500.0, omega_max=500.0)
+
+
+def test_env_with_motor_runs_a_whole_episode_inside_the_speed_bounds():
+    motor = MotorLag(tau=0.02, omega_min=OMEGA_MIN, omega_max=OMEGA_MAX)
+    env = NonlinearQuadrotorEnv(X0, 6, action_space="rotor", motor=motor)
+    for _ in range(2):  # two episodes: the rotor-speed history is sized for a whole one
+        env.reset(seed=0)
+        for k in range(6):
+            _, _, term, trunc, info = env.step(ROTOR)
+            speeds = info["rotor_speed"]
+            assert np.all(speeds >= OMEGA_MIN - 1e-9) and np.all(speeds <= OMEGA_MAX + 1e-9)
+            assert trunc == (k == 5) and not term
+    # The rotor fed 100^2 heads for omega_min (300), not 100: after 6 tau-spaced steps of
+    # 0.01 s it is within exp(-3) of the way from the hover speed down to 300.
+    hover = np.sqrt(default_parameters().hover_thrust / (4 * _alloc().k_T))
+    expected = OMEGA_MIN + (hover - OMEGA_MIN) * np.exp(-0.06 / 0.02)
+    assert speeds[0] == pytest.approx(expected, rel=1e-9)

@@ -89,3 +89,15 @@ def test_the_equilibrium_depends_on_the_drag():
     np.testing.assert_allclose(d0[3:6], 0.0, atol=1e-8)
     d = rhs(sol.initial_state(), np.asarray(quad.matrix) @ sol.omega_squared, DRAGGY, DAMPING)
     assert np.abs(d[3:6]).max() > 1e-4
+
+
+def test_inputs_that_have_no_relaxed_hover_are_refused_by_name():
+    quad = multirotor_frame("quad_x", arm_length=0.2, k_T=8e-6, k_M=1.6e-7)
+    with pytest.raises(ValueError, match="thrust_ratios must be >= 0 with one > 0"):
+        solve_relaxed_hover(quad, DRAGGY, DAMPING, np.zeros(4))
+    with pytest.raises(ValueError, match="thrust_ratios must be >= 0"):
+        solve_relaxed_hover(quad, DRAGGY, DAMPING, [1.0, 1.0, -0.1, 0.5])
+    for lost in (4, -1):
+        with pytest.raises(ValueError, match="lost"):
+            quad_relaxed_hover_ratios(quad, lost)
+    np.testing.assert_array_equal(quad_relaxed_hover_ratios(quad, 3, 0.5)[3], 0.0)
