@@ -98,3 +98,25 @@ def test_env_terminating_step_pays_the_termination_weight():
     x = env.sim.state
     assert x[0] - TARGET[0] > 0.5
     assert reward == pytest.approx(_expected_reward(x, np.zeros(4), True, TARGET, W), abs=1e-12)
+
+
+def test_action_mapping_clips_both_ends():
+    env = QuadrotorHoverEnv(torque_scale=(0.3, 0.2, 0.1))
+    p = env.sim.params
+    span = min(p.hover_thrust - p.thrust_min, p.thrust_max - p.hover_thrust)
+    np.testing.assert_allclose(env.action_to_virtual([-5.0, -3.0, 2.0, -1.0]),
+                               [p.hover_thrust - span, -0.3, 0.2, -0.1], rtol=1e-15)  # fmt: skip
+    half = [p.hover_thrust - 0.5 * span, 0.15, -0.05, 0.1]
+    np.testing.assert_allclose(env.action_to_virtual([-0.5, 0.5, -0.25, 1.0]), half, rtol=1e-15)
+
+
+@pytest.mark.parametrize(("index", "bound"), [(0, 2.0), (4, 3.0), (7, 0.8), (11, 4.0)])
+def test_safe_set_bounds_are_inclusive(index, bound):
+    # On the bound is inside; a hair beyond, on either side, is outside.
+    env = QuadrotorHoverEnv(target=TARGET, safe_set=SafeSet(position=2.0, speed=3.0, tilt=0.8,
+                                                            rate=4.0))  # fmt: skip
+    states = np.tile(_state(), (5, 1))
+    offsets = [bound, -bound, bound * (1 + 1e-12), -bound * (1 + 1e-12), 0.0]
+    for row, offset in enumerate(offsets):
+        states[row, index] += offset
+    np.testing.assert_array_equal(env.outside_safe_set(states), [False, False, True, True, False])
