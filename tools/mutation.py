@@ -110,6 +110,7 @@ MODULE_TESTS: dict[str, tuple[str, ...]] = {
     "src/quadsim/envs/quadrotor.py": (
         _INTEGRATION + "test_env.py",
         _VALIDATION + "test_env_event_timing.py",
+        _VALIDATION + "test_env_quaternion.py",
         _INTEGRATION + "test_rotor_bounds.py",
     ),
     "src/quadsim/rotor_path.py": (

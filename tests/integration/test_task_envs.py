@@ -112,3 +112,40 @@ def test_bad_task_action_raises():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action"):
         env.step([np.nan, 0, 0, 0])
+
+
+def _spans(samples):
+    return samples.min(axis=0), samples.max(axis=0)
+
+
+def test_start_distributions_span_their_documented_half_widths():
+    # 4000 uniform draws on [-b, b]: the largest comes within 0.3 % of b with probability
+    # 1 - (1 - 0.0015)^4000 = 0.9975 (the seed is fixed); a wrong half-width moves it far off.
+    from quadsim.envs.tasks import HOVER_START_SPREAD, RECOVERY_START_SPREAD, draw_start_state
+
+    target = np.array([1.0, 2.0, -5.0])
+    for spread, halves in [(HOVER_START_SPREAD, (1.0, 0.5, 0.2, 0.5)),
+                           (RECOVERY_START_SPREAD, (0.2, 0.1, 0.05, 0.1))]:  # fmt: skip
+        rng = np.random.default_rng(0)
+        x = np.array([draw_start_state(rng, target, spread) for _ in range(4000)])
+        x[:, 0:3] -= target
+        bounds = np.r_[[halves[0]] * 3, [halves[1]] * 3, [halves[2]] * 2, np.pi, [halves[3]] * 3]
+        lo, hi = _spans(x)
+        assert np.all(hi <= bounds) and np.all(lo >= -bounds)
+        assert np.all(hi > 0.997 * bounds) and np.all(lo < -0.997 * bounds)
+
+
+def test_fault_draws_span_their_documented_ranges():
+    from quadsim.envs.tasks import draw_fault
+
+    rng = np.random.default_rng(1)
+    faults = [draw_fault(rng, ("partial", "wear", "loss"))[1] for _ in range(3000)]
+    ranges = {"time": (0.5, 2.0), "mu": (0.5, 0.9), "tau": (1.0, 4.0), "mu_floor": (0.4, 0.8),
+              "rotor_id": (0, 3)}  # fmt: skip
+    for key, (low, high) in ranges.items():
+        values = np.array([f[key] for f in faults if key in f])
+        assert values.min() >= low and values.max() <= high, key
+        assert values.min() < low + 0.01 * (high - low) and values.max() > high - 0.01 * (
+            high - low
+        )
+    assert {f["kind"] for f in faults} == {"partial", "wear", "loss"}
