@@ -419,13 +419,13 @@ def summarise(results: Sequence[dict]) -> dict[str, dict[str, int]]:
     return table
 
 
-def report(results: Sequence[dict], seed: int, per_module: int) -> str:
+def report(results: Sequence[dict], seed: int, per_module: int, note: str | None = None) -> str:
     """Return the Markdown report: the table per module, then the survivors and equivalents."""
     table = summarise(results)
     lines = [
         f"# Mutation report ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())})",
         "",
-        f"Seed {seed}, up to {per_module} mutants per module.",
+        note or f"Seed {seed}, up to {per_module} mutants per module.",
         "",
         "| module | mutants | killed | survived | equivalent | score (%) |",
         "|---|---|---|---|---|---|",
@@ -495,7 +495,10 @@ def merge_results(runs: Sequence[Sequence[dict]]) -> list[dict]:
 def _write(results: list[dict], args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.json").write_text(json.dumps(results, indent=1))
-    text = report(results, args.seed, args.per_module)
+    note = None
+    if args.merge:
+        note = "Merged from " + ", ".join(str(p) for p in args.merge) + " (later runs win)."
+    text = report(results, args.seed, args.per_module, note)
     (args.out / "report.md").write_text(text)
     print(text)
     return 0
