@@ -109,9 +109,11 @@ def test_a_hanging_mutant_counts_as_killed_by_the_timeout(mutation, toy):
         m for m in mutation.find_mutants(source, "src/toypkg/calc.py")
         if m.original == "w > 10" and m.replacement == "w < 10"
     )  # fmt: skip
-    # area(3, 4) loops forever once "w > 10" reads "w < 10".
-    result = mutation.run_mutant(hang, root=toy, src_dir="src", tests=["tests/test_calc.py"],
-                                 timeout=5)  # fmt: skip
+    # area(3, 4) loops forever once "w > 10" reads "w < 10"; unmutated, the same run passes
+    # within the same limit, so the timeout is the hang's.
+    tests = ["tests/test_calc.py"]
+    assert mutation.run_tests(toy / "src", tests, toy, timeout=10)[0] == "passed"
+    result = mutation.run_mutant(hang, root=toy, src_dir="src", tests=tests, timeout=10)
     assert result["status"] == "killed" and result["outcome"] == "timeout"
 
 
