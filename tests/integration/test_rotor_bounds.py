@@ -74,6 +74,33 @@ def test_batch_rotor_commands():
         np.testing.assert_allclose(states[i], expected, rtol=1e-12, atol=1e-12)
 
 
+def test_batch_virtual_commands_through_the_rotor_path():
+    batch = BatchQuadrotor(2, X0, dt=DT, saturation="clip", omega_min=OMEGA_MIN,
+                           omega_max=OMEGA_MAX)  # fmt: skip
+    m, m_inv = np.asarray(_alloc().matrix), np.asarray(_alloc().matrix_inverse)
+    virtual = np.stack([m @ ROTOR, m @ ROTOR[::-1]])
+    states = batch.step(virtual)
+    for i in range(2):
+        expected = _expected_state(_clipped(m_inv @ virtual[i]))
+        np.testing.assert_allclose(states[i], expected, rtol=1e-12, atol=1e-12)
+
+
+def test_vector_env_virtual_actions():
+    envs = gym.make_vec(
+        "NonlinearQuadrotor-v0", num_envs=2, vectorization_mode="vector_entry_point",
+        initial_state=X0, number_time_steps=5, omega_min=OMEGA_MIN, omega_max=OMEGA_MAX,
+    )  # fmt: skip
+    envs.reset(seed=0)
+    m, m_inv = np.asarray(_alloc().matrix), np.asarray(_alloc().matrix_inverse)
+    virtual = np.stack([m @ ROTOR, m @ ROTOR[::-1]])
+    states, _, _, _, info = envs.step(virtual)
+    assert info["saturated"].all()
+    for i in range(2):
+        expected = _expected_state(_clipped(m_inv @ virtual[i]))
+        np.testing.assert_allclose(states[i], expected, rtol=1e-12, atol=1e-12)
+    envs.close()
+
+
 def test_vector_env_rotor_actions():
     envs = gym.make_vec(
         "NonlinearQuadrotor-v0", num_envs=2, vectorization_mode="vector_entry_point",
