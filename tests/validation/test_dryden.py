@@ -100,8 +100,8 @@ def test_sample_variances_agree_within_their_standard_error():
     #   Var(s2) = (2 / N) sum_{|k| < N} (1 - |k| / N) g(k)^2
     # (Isserlis: Cov(y_i^2, y_j^2) = 2 g(i - j)^2). The tolerance is 4.5 of these standard
     # errors per axis (a false alarm has probability ~7e-6); at dt = 1 s the correlation is
-    # short, so N = 20000 resolves the variance to ~1.5 %: sigma^2 in place of sigma (sigma_x =
-    # 1.3) is off by 30 %.
+    # short, so N = 20000 gives standard errors of 1.2-2.5 % of the variance (measured with seed
+    # 7: 1.5, 0.4 and -0.4 of them): sigma^2 in place of sigma (sigma_x = 1.3) is 69 % off.
     dt, n = 1.0, 20_000
     turb = DrydenTurbulence(sigma_ned=SIGMA, length_ned=LENGTH, mean_speed=SPEED, seed=7)
     y = turb.generator(dt).sample(n)
