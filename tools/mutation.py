@@ -168,6 +168,14 @@ EQUIVALENT: dict[str, str] = {
     "src/quadsim/envs/quadrotor.py:363:31:const:6": (
         "equivalent: a scratch buffer with one row more than the five stages the kernel uses"
     ),
+    "src/quadsim/allocation.py:247:32:const:5": (
+        "equivalent: the guard of the one-vehicle fast path; a (4,) array then takes the "
+        "general path, the same apply_rows kernel on the same values"
+    ),
+    "src/quadsim/damage/manager.py:195:15:compare:self._next_time <= t_current": (
+        "equivalent: an early exit; at next_time == t_current the loop below stops at the "
+        "first trigger (>= t_current) and returns [] too"
+    ),
     "src/quadsim/saturation.py:83:15:const:1.5e-06": (
         "accepted: the threshold below which a thrust coefficient counts as zero (priority); "
         "real coefficients are 0 or O(1) of the largest, so 1e-6 and 1.5e-6 classify alike"

@@ -5,7 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from quadsim.frames import effectiveness_weighted_inverse, multirotor_frame
+from quadsim.frames import (
+    MultirotorAllocator,
+    check_allocator,
+    effectiveness_weighted_inverse,
+    multirotor_frame,
+)
 
 CCW, CW, UP, LOW = 1.0, -1.0, -1.0, 1.0
 # docs/frames.md, motor M1 first: (angle in degrees from body x toward body y, spin, level).
@@ -57,3 +62,48 @@ def test_effectiveness_at_the_interval_ends_is_accepted():
     inverse = effectiveness_weighted_inverse(frame.matrix, [0.0, 1.0, 1.0, 1.0, 1.0, 1.0])
     np.testing.assert_array_equal(inverse[0], 0.0)
     np.testing.assert_allclose(frame.matrix[:, 1:] @ inverse[1:], np.eye(4), atol=1e-12)
+
+
+def test_documented_default_coefficients():
+    # docs/frames.md: multirotor_frame(name, arm_length=0.225, k_T=7.5e-6, k_M=1.2e-7, ...).
+    frame = multirotor_frame("quad_plus")
+    assert (frame.k_T, frame.k_M) == (7.5e-6, 1.2e-7)
+    np.testing.assert_allclose(np.linalg.norm(frame.rotor_positions[:, :2], axis=1), 0.225,
+                               rtol=1e-15)  # fmt: skip
+    custom = MultirotorAllocator(frame.rotor_positions, frame.rotor_spin)
+    assert (custom.k_T, custom.k_M) == (7.5e-6, 1.2e-7)
+
+
+def test_thrust_directions_are_normalised():
+    frame = multirotor_frame("hexa_x")
+    tilt = np.tile([0.0, 0.0, -1.0], (6, 1))
+    tilt[:, 0] = np.linspace(-0.2, 0.2, 6)
+    unit = tilt / np.linalg.norm(tilt, axis=1)[:, None]
+    a = MultirotorAllocator(frame.rotor_positions, frame.rotor_spin, thrust_directions=unit)
+    b = MultirotorAllocator(frame.rotor_positions, frame.rotor_spin, thrust_directions=3 * tilt)
+    np.testing.assert_allclose(b.thrust_directions, unit, rtol=1e-15)
+    np.testing.assert_allclose(b.matrix, a.matrix, rtol=1e-14, atol=1e-20)
+
+
+def test_check_allocator_accepts_the_frames_and_refuses_wrong_shapes():
+    for name in TABLES:
+        frame = multirotor_frame(name)
+        assert check_allocator(frame) is frame
+
+    class Bad:
+        n_rotors = 4
+        rotor_positions = np.zeros((4, 3))
+        matrix = np.zeros((4, 5))
+        matrix_inverse = np.zeros((4, 4))
+
+    with pytest.raises(ValueError, match="matrix must be"):
+        check_allocator(Bad())
+    Bad.matrix, Bad.matrix_inverse = np.zeros((4, 4)), np.zeros((5, 4))
+    with pytest.raises(ValueError, match="matrix must be"):
+        check_allocator(Bad())
+    Bad.matrix_inverse = np.full((4, 4), np.nan)
+    with pytest.raises(ValueError, match="finite"):
+        check_allocator(Bad())
+    del Bad.matrix
+    with pytest.raises(TypeError, match="matrix"):
+        check_allocator(Bad())
