@@ -154,6 +154,10 @@ EQUIVALENT: dict[str, str] = {
     "src/quadsim/rotor_path.py:84:59:drop:t_current": (
         "equivalent: as the sum above (dt is only checked to be >= 0)"
     ),
+    "src/quadsim/rotors.py:69:23:compare:error >= 0.0": (
+        "equivalent: the ramp branch is reached only with |error| > tau * rate_max >= 0, so "
+        "error is never 0 there"
+    ),
     "src/quadsim/relaxed_hover.py:44:13:const:1.5e-12": (
         "accepted: the Newton stopping tolerance on the scaled residual; Newton converges "
         "quadratically, so 1e-12 and 1.5e-12 stop at solutions that agree to rounding"
