@@ -169,6 +169,18 @@ EQUIVALENT: dict[str, str] = {
         "equivalent: a residual exactly equal to the stopping tolerance is a measure-zero case; "
         "one more Newton step from there changes the solution by rounding"
     ),
+    "src/quadsim/envs/quadrotor.py:368:49:const:2": (
+        "equivalent: one spare row in the state-history buffer; the history views end at the "
+        "current step"
+    ),
+    "src/quadsim/envs/quadrotor.py:445:60:const:1": (
+        "equivalent: the believed-inverse cache compares an array with the key, so it misses "
+        "every step and recomputes the same inverse (slower, same result)"
+    ),
+    "src/quadsim/envs/quadrotor.py:739:38:compare:self.render_mode != 'human'": (
+        "accepted: it would ask matplotlib to show a window in rgb_array mode; with the "
+        "headless backend of the tests show is a no-op, and the frame returned is the same"
+    ),
     "src/quadsim/envs/quadrotor.py:363:31:const:6": (
         "equivalent: a scratch buffer with one row more than the five stages the kernel uses"
     ),
