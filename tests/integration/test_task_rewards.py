@@ -110,8 +110,12 @@ def test_action_mapping_clips_both_ends():
     np.testing.assert_allclose(env.action_to_virtual([-0.5, 0.5, -0.25, 1.0]), half, rtol=1e-15)
 
 
-@pytest.mark.parametrize(("index", "bound"), [(0, 2.0), (4, 3.0), (7, 0.8), (11, 4.0)])
-def test_safe_set_bounds_are_inclusive(index, bound):
+BOUNDS = [2.0] * 3 + [3.0] * 3 + [0.8] * 2 + [None] + [4.0] * 3  # position, speed, tilt, -, rate
+
+
+@pytest.mark.parametrize("index", [i for i in range(12) if i != 8])  # every bounded component
+def test_safe_set_bounds_are_inclusive(index):
+    bound = BOUNDS[index]
     # On the bound is inside; a hair beyond, on either side, is outside.
     env = QuadrotorHoverEnv(target=TARGET, safe_set=SafeSet(position=2.0, speed=3.0, tilt=0.8,
                                                             rate=4.0))  # fmt: skip
@@ -120,3 +124,9 @@ def test_safe_set_bounds_are_inclusive(index, bound):
     for row, offset in enumerate(offsets):
         states[row, index] += offset
     np.testing.assert_array_equal(env.outside_safe_set(states), [False, False, True, True, False])
+
+
+def test_yaw_is_not_bounded_by_the_safe_set():
+    env = QuadrotorHoverEnv(target=TARGET)
+    states = np.stack([_state(psi=3.1), _state(psi=-3.1), _state(psi=100.0)])
+    np.testing.assert_array_equal(env.outside_safe_set(states), False)
