@@ -192,6 +192,18 @@ EQUIVALENT: dict[str, str] = {
         "equivalent: an early exit; at next_time == t_current the loop below stops at the "
         "first trigger (>= t_current) and returns [] too"
     ),
+    "src/quadsim/saturation.py:193:39:drop:lo": (
+        "accepted: the widened bottom bound of a rotor that thrust cannot move (priority) only "
+        "matters for a rotor already below omega_min^2 by rounding, and changes the yaw scale "
+        "by at most tolerance / |yaw entry| ~ 1e-8"
+    ),
+    "src/quadsim/relaxed_hover.py:168:87:const:1.5e-300": (
+        "equivalent: a guard against dividing by a zero spin rate; solutions spin at > 1 rad/s"
+    ),
+    "src/quadsim/relaxed_hover.py:248:16:arith:1e-07 / max(abs(x[j]), 1.0)": (
+        "accepted: the finite-difference step of the Newton Jacobian; another step gives "
+        "another approximate Jacobian, Newton converges to the same root at the same tolerance"
+    ),
     "src/quadsim/saturation.py:83:15:const:1.5e-06": (
         "accepted: the threshold below which a thrust coefficient counts as zero (priority); "
         "real coefficients are 0 or O(1) of the largest, so 1e-6 and 1.5e-6 classify alike"

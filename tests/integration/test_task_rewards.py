@@ -130,3 +130,23 @@ def test_yaw_is_not_bounded_by_the_safe_set():
     env = QuadrotorHoverEnv(target=TARGET)
     states = np.stack([_state(psi=3.1), _state(psi=-3.1), _state(psi=100.0)])
     np.testing.assert_array_equal(env.outside_safe_set(states), False)
+
+
+def test_default_weights_and_safe_set_are_the_env_card():
+    w = RewardWeights()
+    assert (w.alive, w.position, w.attitude, w.rates, w.action, w.termination) == (
+        1.0, 1.0, 0.5, 0.05, 0.01, 100.0,
+    )  # fmt: skip
+    s = SafeSet()
+    assert (s.position, s.speed, s.tilt, s.rate) == (5.0, 15.0, 1.4, 30.0)
+
+
+def test_start_state_is_the_target_plus_the_documented_draws_in_order():
+    from quadsim.envs.tasks import HOVER_START_SPREAD, draw_start_state
+
+    x0 = draw_start_state(np.random.default_rng(4), TARGET, HOVER_START_SPREAD)
+    rng = np.random.default_rng(4)  # position (3), velocity (3), roll and pitch, yaw, rates (3)
+    expected = np.concatenate([TARGET + rng.uniform(-1.0, 1.0, 3), rng.uniform(-0.5, 0.5, 3),
+                               rng.uniform(-0.2, 0.2, 2), [rng.uniform(-np.pi, np.pi)],
+                               rng.uniform(-0.5, 0.5, 3)])  # fmt: skip
+    np.testing.assert_array_equal(x0, expected)

@@ -7,6 +7,7 @@ from quadsim import (
     DamageProfile,
     MotorEfficiencyDecay,
     RotorDamageEvent,
+    RotorDamageManager,
     RotorDamageState,
     RotorLossEvent,
 )
@@ -28,11 +29,16 @@ def test_a_one_or_two_rotor_vehicle_is_valid(n_rotors):
     np.testing.assert_array_equal(state.mu, np.ones(n_rotors))
     profile = DamageProfile([RotorLossEvent(0.5, n_rotors - 1)], n_rotors=n_rotors)
     assert profile.n_rotors == n_rotors
+    manager = RotorDamageManager(profile, n_rotors=n_rotors)
+    manager.update(1.0, 0.0, 1.0)
+    assert manager.state.mu[n_rotors - 1] == 0.0
     for bad in (0, -1):
         with pytest.raises(ValueError, match="n_rotors"):
             RotorDamageState(bad)
         with pytest.raises(ValueError, match="n_rotors"):
             DamageProfile([], n_rotors=bad)
+        with pytest.raises(ValueError, match="n_rotors"):
+            RotorDamageManager(n_rotors=bad)
 
 
 def test_state_repr_shows_mu_to_six_digits():
