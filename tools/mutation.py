@@ -82,6 +82,7 @@ MODULE_TESTS: dict[str, tuple[str, ...]] = {
     ),
     "src/quadsim/damage/manager.py": (
         _UNIT + "test_damage_manager.py",
+        _UNIT + "test_damage_api.py",
         _VALIDATION + "test_damage_reference.py",
     ),
     "src/quadsim/damage/state.py": (
