@@ -8,7 +8,7 @@ TORCH_VERSION ?= 2.13.0
 # The HTML report's tests open it in Debian's Chromium (driven by playwright; no browser download).
 CHROMIUM := /usr/bin/chromium
 
-.PHONY: demo test bench lint clean ftc-benchmark fdi-figures
+.PHONY: demo test bench lint clean ftc-benchmark fdi-figures mutation
 
 $(CHROMIUM):
 	@if [ "$$(id -u)" != 0 ]; then echo "$(CHROMIUM) is missing: run 'make test' as root, or 'apt-get install chromium'" >&2; exit 1; fi
@@ -42,6 +42,14 @@ ftc-benchmark: $(STAMP)
 # The rotor fault detector's figures (docs/ftc-benchmark.md, "Fault detection").
 fdi-figures: $(STAMP)
 	$(PY) -m quadsim.scenarios.fdi
+
+# Mutation score of the physics modules (slow, outside `make test`): tools/mutation.py,
+# report in out/mutation/report.md. MUTANTS per module, SEED, JOBS parallel mutants.
+MUTANTS ?= 15
+SEED ?= 2026
+JOBS ?= 1
+mutation: $(STAMP)
+	$(PY) tools/mutation.py --per-module $(MUTANTS) --seed $(SEED) -j $(JOBS) --out out/mutation
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .ruff_cache .hypothesis
