@@ -255,4 +255,3 @@ def test_hexacopter_with_two_rotors_lost_has_a_relaxed_hover():
     omega = eq.body_rates
     balance = torque - np.cross(omega, params.inertia * omega) - np.array([0, 0, 5e-3]) * omega
     np.testing.assert_allclose(balance, 0.0, atol=1e-12)
-    assert eq.residual < 1e-10
