@@ -39,12 +39,9 @@ from quadsim.rotors import (
 __all__ = [
     "LAG_OFF",
     "VEHICLE_WORK_ROWS",
-    "aero_fast_step",
     "delivered_into",
     "fast_steps_batch",
-    "quat_fast_step",
     "rotor_speeds_into",
-    "spec_fast_step",
     "vehicle_piece",
     "vehicle_rhs_into",
     "vehicle_step_into",
@@ -209,24 +206,6 @@ def rotor_speeds_into(omega0, command, elapsed, lag, out):
     """Write the rotor speeds (rad/s) ``elapsed`` s after ``omega0`` with ``command`` held."""
     for i in range(command.shape[0]):
         out[i] = motor_speed_at(omega0[i], command[i], elapsed, lag[0], lag[1])
-
-
-@njit(cache=True, nogil=True)
-def spec_fast_step(states, controls, k, u, t, dt, p, method, a, ext, work):
-    """:func:`quadsim._kernels.step_into` in the uniform fast-step signature."""
-    return step_into(states, controls, k, u, dt, p, method, work)
-
-
-@njit(cache=True, nogil=True)
-def aero_fast_step(states, controls, k, u, t, dt, p, method, a, ext, work):
-    """:func:`quadsim._ext_kernels.ext_step_into` in the uniform fast-step signature."""
-    return ext_step_into(states, controls, k, u, t, dt, p, method, a, ext, work)
-
-
-@njit(cache=True, nogil=True)
-def quat_fast_step(states, controls, k, u, t, dt, p, method, a, ext, work):
-    """:func:`quadsim._quat_kernels.quat_step_into` in the uniform fast-step signature."""
-    return quat_step_into(states, controls, k, u, dt, p, method, work)
 
 
 @njit(cache=True, nogil=True)

@@ -8,17 +8,18 @@ rotors); every other step runs :func:`quadsim._vehicle_kernels.vehicle_piece`, w
 every option. Adding a physics term means a term in that kernel (and, if it deserves one, a
 fast row here): every front-end then has it.
 
-``tests/validation/test_vehicle_kernel.py`` pins each fast row to the general kernel.
+``tests/integration/test_composition_matrix.py`` flies every front-end against the single env.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from quadsim import _kernels, _vehicle_kernels
+from quadsim import _ext_kernels, _kernels, _quat_kernels, _vehicle_kernels
 from quadsim.aero import AERO_SIZE
 from quadsim.dynamics.quaternion import QUATERNION_STATE_SIZE
 from quadsim.integrators import Integrator
@@ -27,6 +28,7 @@ from quadsim.state import STATE_SIZE
 __all__ = [
     "FAST_STEPS",
     "METHOD_IDS",
+    "FastStep",
     "VehicleKernels",
     "healthy_damage_rows",
     "vehicle_kernels",
@@ -38,13 +40,25 @@ METHOD_IDS: dict[Integrator, int] = {
 }
 """Kernel id of each integrator."""
 
-FAST_STEPS: dict[tuple[str, bool], Callable[..., int]] = {
-    ("euler", False): _vehicle_kernels.spec_fast_step,
-    ("euler", True): _vehicle_kernels.aero_fast_step,
-    ("quaternion", False): _vehicle_kernels.quat_fast_step,
+
+class FastStep(NamedTuple):
+    """A whole-step kernel and its signature.
+
+    ``timed`` kernels take ``(states, controls, k, u, t, dt, p, method, a, ext, work)`` (the
+    aerodynamic step reads the time and the terms); the others ``(states, controls, k, u, dt,
+    p, method, work)``. Each returns a status code of :mod:`quadsim._kernels`.
+    """
+
+    kernel: Callable[..., int]
+    timed: bool
+
+
+FAST_STEPS: dict[tuple[str, bool], FastStep] = {
+    ("euler", False): FastStep(_kernels.step_into, timed=False),
+    ("euler", True): FastStep(_ext_kernels.ext_step_into, timed=True),
+    ("quaternion", False): FastStep(_quat_kernels.quat_step_into, timed=False),
 }
-"""Whole-step kernels by ``(attitude, aero on)``, with instant rotors; the uniform signature
-``(states, controls, k, u, t, dt, p, method, a, ext, work) -> status``. A pair not listed
+"""Whole-step kernels by ``(attitude, aero on)``, with instant rotors. A pair not listed
 (quaternion with aero) runs the general piece kernel on every step."""
 
 
@@ -58,7 +72,7 @@ class VehicleKernels:
         ``"euler"`` (12 states) or ``"quaternion"`` (13 states).
     state_size : int
         12 or 13.
-    fast : callable or None
+    fast : FastStep or None
         The whole-step kernel (a :data:`FAST_STEPS` row), or ``None`` where every step takes
         the piece kernel (motor lag on, or a pair without a fast row).
     piece : callable
@@ -76,7 +90,7 @@ class VehicleKernels:
 
     attitude: str
     state_size: int
-    fast: Callable[..., int] | None
+    fast: FastStep | None
     piece: Callable[..., int]
     quaternion: bool
     aero_on: bool

@@ -314,7 +314,7 @@ class ExtendedQuadrotor(NonlinearQuadrotor):
             self._grow()
         if self._turbulence is not None:
             ext[6:9] = self._turbulence.next()
-        status = self._kernels.fast(
+        status = self._kernels.fast.kernel(
             self._states, self._controls, k, u_arr, self.time, self.dt, self._param_array,
             self._method_id, self._aero_array, ext, self._work,
         )  # fmt: skip

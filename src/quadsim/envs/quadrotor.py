@@ -370,7 +370,9 @@ class NonlinearQuadrotorEnv(gym.Env):
             lag=lag,
         )
         self._aero_array = self._kernels.aero
-        self._fast_step = self._kernels.fast
+        fast = self._kernels.fast
+        self._fast_kernel = None if fast is None else fast.kernel
+        self._fast_timed = fast is not None and fast.timed
         deferred = None if damage_event_callback is None else self._defer_callback
         self._path = RotorPath(self._n_rotors, deferred, self._kernels, self._ext)
         self._action_size = CONTROL_SIZE if mode is ActionMode.VIRTUAL else self._n_rotors
@@ -576,7 +578,7 @@ class NonlinearQuadrotorEnv(gym.Env):
             self._grow()
         x_prev = self._states[k]
         out = self._states[k + 1]
-        fast = self._fast_step
+        fast = self._fast_kernel
         if (
             fast is not None
             and self._virtual
@@ -585,13 +587,19 @@ class NonlinearQuadrotorEnv(gym.Env):
             and believed_healthy
             and not cuts
         ):
-            status = fast(
-                self._states, self._controls, k, command, t_prev, self._dt, self._param_array,
-                self._method_id, self._aero_array, self._ext, self._work,
-            )  # fmt: skip
+            if self._fast_timed:
+                status = fast(
+                    self._states, self._controls, k, command, t_prev, self._dt,
+                    self._param_array, self._method_id, self._aero_array, self._ext, self._work,
+                )  # fmt: skip
+            else:
+                status = fast(
+                    self._states, self._controls, k, command, self._dt, self._param_array,
+                    self._method_id, self._work,
+                )  # fmt: skip
             u_eff = command.copy()
             w2_eff = self._w2_cmd.copy()
-            omega0, rotor_command = self._no_rotor_state, self._w2_sat
+            omega0 = rotor_command = None  # the sensors read the instant rotors' command then
         else:
             if self._motor is None:
                 omega0, rotor_command = self._no_rotor_state, self._w2_sat
@@ -656,6 +664,8 @@ class NonlinearQuadrotorEnv(gym.Env):
             self._mu_log[k + 1] = 1.0 if mu_end is None else mu_end
             state = out.copy()
             if self._observer is not None:
+                if omega0 is None:
+                    omega0, rotor_command = self._no_rotor_state, self._w2_sat
                 self._obs = self._sense(out, omega0, rotor_command, t_prev, path.rows, k + 1)
         obs = state if self._observer is None else self._obs.copy()
         if self._fired_pending:
