@@ -227,7 +227,6 @@ class Fleet:
 
     def _fast(self, virtual, direct, t_prev, out, status, u_eff, w2_eff) -> None:
         """Advance the vehicles ``direct`` by the fast step: their command delivered as it is."""
-        n = self.n
         kern = self.kernels
         if not self._simd:
             rows = np.flatnonzero(direct)
@@ -235,10 +234,6 @@ class Fleet:
                 rows, self.x, virtual, t_prev, self.dt, self.params, kern.method,
                 kern.quaternion, kern.aero_on, kern.aero, self.ext, out, status,
             )  # fmt: skip
-        elif direct.all():
-            # Every sub-env on the SIMD path: no gathering, the kernel works on a copy.
-            out[...] = self.x
-            self._advance(out, virtual.reshape(1, n, CONTROL_SIZE), status, slice(None))
         else:
             idx = np.flatnonzero(direct)
             xs = np.ascontiguousarray(self.x[idx])
@@ -250,15 +245,15 @@ class Fleet:
         u_eff[direct] = virtual[direct]
         w2_eff[direct] = self.w2[direct]
 
-    def _believed_commands(self, virtual, stepped, t_prev, t_next, saturated) -> np.ndarray:
+    def _believed_commands(self, virtual, stepped, t_prev, t_next, saturated) -> np.ndarray | None:
         """Re-unmix the commands of vehicles whose allocator believes a rotor damaged.
 
-        Returns the per-vehicle flag "believes every rotor healthy" (all True without belief);
+        Returns the per-vehicle flag "believes every rotor healthy" (``None`` without belief);
         ``saturated`` is updated for the vehicles re-unmixed.
         """
-        healthy = np.ones(self.n, dtype=bool)
         if self.belief_paths is None:
-            return healthy
+            return None
+        healthy = np.ones(self.n, dtype=bool)
         for i in np.flatnonzero(stepped):
             path = self.belief_paths[i]
             path.begin(float(t_prev[i]), float(t_next[i]))
@@ -323,17 +318,25 @@ class Fleet:
                 self.ext[i, 6:9] = self._generators[i].next()
         no_cuts = np.ones(n, dtype=bool)
         no_cuts[list(cuts)] = False
-        direct = stepped & self.healthy & ~saturated & no_cuts & believed_healthy
+        direct = stepped & self.healthy & ~saturated & no_cuts
+        if believed_healthy is not None:
+            direct &= believed_healthy
         if not self.virtual or kern.fast is None:
             direct[:] = False
         rotor = stepped & ~direct & no_cuts
 
         status = np.zeros(n, dtype=np.int8)
         out = self.x.copy()
-        u_eff = np.zeros((n, CONTROL_SIZE))
-        w2_eff = np.zeros((n, self.n_rotors))
-        if direct.any():
-            self._fast(virtual, direct, t_prev, out, status, u_eff, w2_eff)
+        if self._simd and direct.all():
+            # Every sub-env on the SIMD path: no gathering, the kernel works on ``out`` (a copy
+            # of the states already), and the commands are delivered as they are.
+            self._advance(out, virtual.reshape(1, n, CONTROL_SIZE), status, slice(None))
+            u_eff, w2_eff = virtual.copy(), self.w2.copy()
+        else:
+            u_eff = np.zeros((n, CONTROL_SIZE))
+            w2_eff = np.zeros((n, self.n_rotors))
+            if direct.any():
+                self._fast(virtual, direct, t_prev, out, status, u_eff, w2_eff)
         command = self.rotor_commands()
         speeds = None if self.motor is None else self.rotor_speed.copy()
         if rotor.any():
@@ -343,8 +346,9 @@ class Fleet:
                 kern.lag, self.mix, self.spin, self.damage, out, status, w2_eff, u_eff,
                 self.rotor_speed if speeds is None else speeds,
             )  # fmt: skip
-        work = kern.new_work()
-        u_work = np.empty(CONTROL_SIZE)
+        if cuts:
+            work = kern.new_work()
+            u_work = np.empty(CONTROL_SIZE)
         for i, c in cuts.items():
             path = self.paths[i]
             _vehicle_kernels.delivered_into(

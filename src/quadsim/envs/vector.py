@@ -313,8 +313,9 @@ class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
         n = self.num_envs
         resetting = self._autoreset.copy()
         stepped = ~resetting
-        omega0 = fleet.rotor_speed.copy() if self._observers is not None else None
-        t_prev = fleet.t0 + fleet.k * fleet.dt
+        if self._observers is not None:
+            omega0 = fleet.rotor_speed.copy()
+            t_prev = fleet.t0 + fleet.k * fleet.dt
         res = fleet.step(commands, stepped)
         terminated = stepped & (res["status"] != _kernels.STATUS_OK)
         if self._observers is not None:
