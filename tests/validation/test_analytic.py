@@ -1,4 +1,4 @@
-"""The spec's five analytic checks (SPEC.md "Validation"), with the spec's tolerances."""
+"""The spec's five analytic checks (docs/validation.md), with the spec's tolerances."""
 
 import math
 

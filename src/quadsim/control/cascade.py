@@ -17,7 +17,7 @@ units (earth NED, body FRD):
 PX4's rate gains act on torque normalised to ``[-1, 1]``; here the normalised output is
 multiplied by the vehicle's torque authority ``tau_max`` (:func:`quadsim.control.mixing.
 torque_authority`), which is what "gains scaled to the vehicle's torque authority" means.
-:meth:`CascadeGains.px4_defaults` holds PX4's defaults (LITERATURE.md).
+:meth:`CascadeGains.px4_defaults` holds PX4's defaults (docs/control.md lists them).
 """
 
 from __future__ import annotations

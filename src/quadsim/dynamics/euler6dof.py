@@ -1,6 +1,6 @@
 r"""The spec's 6-DoF quadrotor model: NED earth frame, FRD body frame, ZYX Euler angles.
 
-The four blocks of the ODE (SPEC.md, "Mathematical model") are written once, in
+The four blocks of the ODE (docs/theory.md, the spec's mathematical model) are written once, in
 :func:`euler6dof_rhs`, with nothing but arithmetic, ``np.sin`` and ``np.cos``. The same function
 serves two callers:
 
