@@ -29,11 +29,12 @@ CHROMIUM_FLAGS = [
 
 @pytest.fixture(scope="module")
 def browser(tmp_path_factory):
-    sync_api = pytest.importorskip(
-        "playwright.sync_api", reason="playwright is in the 'test' extra (make test installs it)"
-    )
+    # Both are part of the test setup (the 'test' extra and make test's Chromium): a missing
+    # one fails here instead of skipping the browser check.
+    from playwright import sync_api
+
     if not CHROMIUM.exists():
-        pytest.skip(f"Debian's chromium is not at {CHROMIUM} (make test installs it)")
+        pytest.fail(f"Debian's chromium is not at {CHROMIUM} (make test installs it)")
     profile = tmp_path_factory.mktemp("chromium-profile")  # a fresh --user-data-dir
     with sync_api.sync_playwright() as playwright:
         context = playwright.chromium.launch_persistent_context(
