@@ -6,6 +6,8 @@ Three vehicles: the spec's (virtual actions, no damage), with wear damage, and t
 
 from __future__ import annotations
 
+import sys
+
 import gymnasium as gym
 import numpy as np
 from timing import Timing, measure_block, print_table, row
@@ -80,7 +82,20 @@ def rows() -> list[str]:
     return out
 
 
+def native_rows(kind: str = KINDS[0]) -> list[str]:
+    """The native env's rows of one vehicle alone (no SyncVectorEnv timed before it)."""
+    return [
+        row(f"native vector env alone, {kind}", n, _env_steps_per_second("vector_entry_point", n,
+                                                                          kind),
+            "M env-steps/s", 1e-6, "")
+        for n in SIZES[kind]
+    ]  # fmt: skip
+
+
 def main() -> None:
+    if "--native-only" in sys.argv:
+        print_table(native_rows)
+        return
     print_table(rows)
 
 
