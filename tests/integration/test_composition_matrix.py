@@ -180,13 +180,13 @@ def test_native_vector_env_equals_sync_vector_env(name):
 
 TASK_SETS = [
     "aero", "turbulence", "motor_inertia", "quaternion", "hexa", "airframe", "aero_motor",
-    "everything",
+    "sensors", "sensors_noisy_motor_quaternion", "everything",
 ]  # fmt: skip
 
 
 @pytest.mark.parametrize("name", TASK_SETS)
 def test_task_vector_env_equals_sync_with_physics_options(name):
-    skip = ("damage_profile", "observation", "sensors")  # the task draws its fault; no sensors
+    skip = ("damage_profile",)  # the task draws its own fault
     options = {k: v for k, v in OPTION_SETS[name].items() if k not in skip}
     kwargs = {"episode_steps": 15, **options}
     native = gym.make_vec(

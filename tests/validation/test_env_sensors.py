@@ -96,3 +96,27 @@ def test_sensor_options_are_checked():
         NonlinearQuadrotorEnv(X0, 5, observation="sensors", sensors=ImuSpec())
     with pytest.raises(TypeError, match=r"SensorSuite\.imu must be a ImuSpec"):
         SensorSuite(imu=None)
+
+
+def test_task_env_observes_its_sensors_with_the_fix_relative_to_the_target():
+    import gymnasium as gym
+
+    suite = SensorSuite(
+        rotor_speed=RotorSpeedSensorSpec(), navigation=NavigationSensorSpec()
+    )  # ideal sensors: the truth, to compare with
+    env = gym.make(
+        "QuadrotorHover-v0", observation="sensors", sensors=suite, motor=MotorLag()
+    ).unwrapped
+    assert env.observation_space.shape == (6 + 4 + 6,)
+    obs, _ = env.reset(seed=2)
+    for _ in range(5):
+        obs, _, _, _, info = env.step(np.array([0.2, 0.1, -0.1, 0.05], dtype=np.float32))
+    x = env.sim.state
+    assert obs.dtype == np.float32
+    np.testing.assert_allclose(obs[10:13], x[0:3] - np.array([0.0, 0.0, -5.0]), atol=1e-5)
+    np.testing.assert_allclose(obs[0:3], x[9:12], atol=1e-6)
+    np.testing.assert_allclose(obs[6:10], env.sim.rotor_speed, rtol=1e-6)
+    # The reward still reads the true state: its position term is -|x - target|.
+    assert info["reward_terms"]["position"] == pytest.approx(
+        -np.linalg.norm(x[0:3] - np.array([0.0, 0.0, -5.0])), rel=1e-12
+    )

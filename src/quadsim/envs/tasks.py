@@ -43,10 +43,10 @@ __all__ = [
 
 PHYSICS_OPTIONS: tuple[str, ...] = (
     "integrator", "allocator", "saturation", "omega_min", "omega_max", "airframe", "aero",
-    "attitude", "motor", "rotor_inertia",
+    "attitude", "motor", "rotor_inertia", "observation", "sensors",
 )  # fmt: skip
 """Keywords of :class:`~quadsim.NonlinearQuadrotorEnv` that a task env passes to its physics
-env (the vehicle); the task itself draws the start state and the fault."""
+env (the vehicle and its sensors); the task itself draws the start state and the fault."""
 
 TASK_OBSERVATION_NAMES: tuple[str, ...] = (
     "dx_e", "dy_e", "dz_e", "u_b", "v_b", "w_b", "phi", "theta", "sin_psi", "cos_psi",
@@ -242,10 +242,22 @@ class _TaskEnv(gym.Env):
         )
         self._params = self._sim.params
         sim_aero = self._sim._aero
-        self._turbulent = sim_aero is not None and sim_aero.turbulence is not None
+        turbulent = sim_aero is not None and sim_aero.turbulence is not None
+        self._sensed = self._sim._observer is not None
+        # The physics env's reset is seeded when it draws anything random.
+        self._seeded_sim = turbulent or self._sensed
         self.render_mode = render_mode
-        bound = self._safe.observation_bounds()
-        self.observation_space = gym.spaces.Box(-bound, bound, dtype=np.float32)
+        if self._sensed:
+            size = self._sim.observation_space.shape[0]
+            self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), dtype=np.float32)
+            suite = self._sim._observer.suite
+            self._fix = None
+            if suite.navigation is not None:
+                start = 6 + (0 if suite.rotor_speed is None else self._sim.allocator.n_rotors)
+                self._fix = slice(start, start + 3)
+        else:
+            bound = self._safe.observation_bounds()
+            self.observation_space = gym.spaces.Box(-bound, bound, dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
         hover = self._params.hover_thrust
         self._thrust_span = min(hover - self._params.thrust_min, self._params.thrust_max - hover)
@@ -275,6 +287,17 @@ class _TaskEnv(gym.Env):
     def _observe(self, state: np.ndarray) -> np.ndarray:
         return task_observation(self.euler_states(state), self._target, self.observation_space.high)
 
+    def sensor_observation(self, readings: np.ndarray) -> np.ndarray:
+        """Return the task's observation of sensor readings (..., m), float32.
+
+        The navigation fix's position is made relative to the target; the other channels are
+        as read.
+        """
+        out = np.array(readings, dtype=np.float64)
+        if self._fix is not None:
+            out[..., self._fix] -= self._target
+        return out.astype(np.float32)
+
     def outside_safe_set(self, states: np.ndarray) -> np.ndarray:
         """Whether Euler-layout states (..., 12) are outside the safe set (leading shape)."""
         s = self._safe
@@ -298,11 +321,13 @@ class _TaskEnv(gym.Env):
             raise ValueError(f"options: this task env takes none, got keys {sorted(options)}")
         super().reset(seed=seed)
         x0, profile, extra, sim_seed = self.draw_episode(self.np_random)
-        state, info = self._sim.reset(
+        sim_obs, info = self._sim.reset(
             seed=sim_seed, options={"initial_state": x0, "damage_profile": profile}
         )
         info.update(extra)
-        return self._observe(state), info
+        if self._sensed:
+            return self.sensor_observation(sim_obs), info
+        return self._observe(sim_obs), info
 
     def draw_episode(
         self, rng: np.random.Generator
@@ -310,8 +335,9 @@ class _TaskEnv(gym.Env):
         """Draw an episode from ``rng``: start state, fault profile, reset info, physics seed.
 
         The start state is in the physics env's layout (13 entries with quaternions); the
-        physics seed (drawn last, only with turbulence) seeds the physics env's reset, whose
-        turbulence series it fixes. The vector env draws its sub-envs' episodes here too.
+        physics seed (drawn last, only with turbulence or sensors) seeds the physics env's reset,
+        whose turbulence series and sensor noise it fixes. The vector env draws its sub-envs'
+        episodes here too.
         """
         x0 = draw_start_state(rng, self._target, self._start_spread)
         if self._quaternion:
@@ -320,13 +346,14 @@ class _TaskEnv(gym.Env):
         extra: dict[str, Any] = {}
         if self._fault_kinds:
             profile, extra["fault"] = draw_fault(rng, self._fault_kinds)
-        sim_seed = turbulence_episode_seed(rng) if self._turbulent else None
+        sim_seed = turbulence_episode_seed(rng) if self._seeded_sim else None
         return x0, profile, extra, sim_seed
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Advance one step; the reward is the sum of ``info["reward_terms"]``."""
         a = as_finite_vector(action, "action", 4)
-        sim_state, _, terminated, truncated, info = self._sim.step(self.action_to_virtual(a))
+        sim_obs, _, terminated, truncated, info = self._sim.step(self.action_to_virtual(a))
+        sim_state = self._sim.state
         state = self.euler_states(sim_state)
         if not terminated and self.outside_safe_set(state):
             terminated = True
@@ -344,6 +371,8 @@ class _TaskEnv(gym.Env):
         reward = 0.0
         for value in terms.values():
             reward = reward + value
+        if self._sensed:
+            return self.sensor_observation(sim_obs), reward, terminated, truncated, info
         return self._observe(sim_state), reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
@@ -390,8 +419,11 @@ class QuadrotorHoverEnv(_TaskEnv):
                   (:data:`PHYSICS_OPTIONS`: ``airframe``, ``aero``, ``motor``,
                   ``rotor_inertia``, ``allocator``, ``saturation``, ``attitude``,
                   ``integrator``, ``omega_min``, ``omega_max``), as for
-                  :class:`~quadsim.NonlinearQuadrotorEnv`. With ``attitude="quaternion"`` the
-                  observation and reward read the attitude as ZYX Euler angles.
+                  :class:`~quadsim.NonlinearQuadrotorEnv`, and ``observation``/``sensors``
+                  (the observation is then the sensor readings, float32, the navigation fix
+                  relative to the target; the reward still reads the true state). With
+                  ``attitude="quaternion"`` the observation and reward read the attitude as
+                  ZYX Euler angles.
     Versions      v0: first release; physics options added without changing the defaults.
     ============  ==============================================================================
     """

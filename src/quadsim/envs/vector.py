@@ -125,6 +125,48 @@ class _FleetVectorEnv(gym.vector.VectorEnv):
             return None
         return turbulence_episode_seed(self._rngs[i])
 
+    def _init_sensors(self, sim: NonlinearQuadrotorEnv) -> None:
+        """One sensor reader per sub-env, as the single env ``sim`` has (none without)."""
+        self._sim_proto = sim
+        self._observers = None
+        if sim._observer is not None:
+            o = sim._observer
+            quaternion = sim.attitude == "quaternion"
+            self._observers = [
+                SensorObserver(o.suite, sim.dt, self._fleet.n_rotors, quaternion, o.g)
+                for _ in range(self.num_envs)
+            ]
+            self._obs = np.empty((self.num_envs, o.size))
+
+    def _sense_reset(self, i: int, seed: int) -> None:
+        """Start sub-env ``i``'s sensors from ``seed``; read them at its start state."""
+        self._observers[i].reset(seed)
+        fleet = self._fleet
+        if fleet.motor is not None:
+            omega0 = command = fleet.rotor_speed[i]
+            speeds = omega0
+        else:
+            omega0, speeds = fleet.rotor_speed[i], None
+            hover = np.array([self._sim_proto.params.hover_thrust, 0.0, 0.0, 0.0])
+            command = np.maximum(fleet.unmix @ hover, 0.0)
+        self._obs[i] = self._read(i, omega0, command, -fleet.dt, speeds)
+
+    def _sense_step(self, ok: np.ndarray, omega0: np.ndarray, t_prev: np.ndarray) -> None:
+        """Read the sensors of the sub-envs ``ok`` at the end of the step just taken."""
+        fleet = self._fleet
+        command = fleet.rotor_commands()
+        for i in np.flatnonzero(ok):
+            speeds = None if fleet.motor is None else fleet.rotor_speed[i]
+            self._obs[i] = self._read(i, omega0[i], command[i], t_prev[i], speeds)
+
+    def _read(self, i, omega0, command, t_step, speeds) -> np.ndarray:
+        """Sub-env ``i``'s sensor observation at the end of the step that began at ``t_step``."""
+        fleet = self._fleet
+        return read_sensors(
+            self._observers[i], fleet.kernels, fleet.x[i], omega0, command, t_step, fleet.dt,
+            fleet.params[0], fleet.ext[i], fleet.mix, fleet.spin, fleet.damage[i], speeds,
+        )  # fmt: skip
+
     @staticmethod
     def _masked(values: np.ndarray, mask: np.ndarray, info: dict, key: str) -> None:
         """Store ``values`` under ``key`` with its ``_key`` mask; unmasked rows hold 0 / None."""
@@ -204,14 +246,7 @@ class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
         self._n_steps = proto._n_steps
         self._init_spaces(proto.observation_space, proto.action_space)
         self._seed_generators(None)
-        self._observers = None
-        if proto._observer is not None:
-            o = proto._observer
-            self._observers = [
-                SensorObserver(o.suite, proto.dt, self._fleet.n_rotors, self._quaternion, o.g)
-                for _ in range(self.num_envs)
-            ]
-            self._obs = np.empty((self.num_envs, o.size))
+        self._init_sensors(proto)
         for i in range(self.num_envs):
             self._reset_sub_env(i, self._x0, self._profile)
 
@@ -223,24 +258,7 @@ class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
         """Start sub-env ``i``'s episode, drawing its seeds as a single env's reset does."""
         self._fleet.reset(i, x0, profile, self._turbulence_seed(i))
         if self._observers is not None:
-            self._observers[i].reset(turbulence_episode_seed(self._rngs[i]))
-            fleet = self._fleet
-            if fleet.motor is not None:
-                omega0 = command = fleet.rotor_speed[i]
-                speeds = omega0
-            else:
-                omega0, speeds = fleet.rotor_speed[i], None
-                hover = np.array([self._proto.params.hover_thrust, 0.0, 0.0, 0.0])
-                command = np.maximum(fleet.unmix @ hover, 0.0)
-            self._obs[i] = self._read(i, omega0, command, -fleet.dt, speeds)
-
-    def _read(self, i, omega0, command, t_step, speeds) -> np.ndarray:
-        """Sub-env ``i``'s sensor observation at the end of the step that began at ``t_step``."""
-        fleet = self._fleet
-        return read_sensors(
-            self._observers[i], fleet.kernels, fleet.x[i], omega0, command, t_step, fleet.dt,
-            fleet.params[0], fleet.ext[i], fleet.mix, fleet.spin, fleet.damage[i], speeds,
-        )  # fmt: skip
+            self._sense_reset(i, turbulence_episode_seed(self._rngs[i]))
 
     def _observe(self) -> np.ndarray:
         return self._fleet.x.copy() if self._observers is None else self._obs.copy()
@@ -319,10 +337,7 @@ class NonlinearQuadrotorVectorEnv(_FleetVectorEnv):
         res = fleet.step(commands, stepped)
         terminated = stepped & (res["status"] != _kernels.STATUS_OK)
         if self._observers is not None:
-            command = fleet.rotor_commands()
-            for i in np.flatnonzero(stepped & ~terminated):
-                speeds = None if fleet.motor is None else fleet.rotor_speed[i]
-                self._obs[i] = self._read(i, omega0[i], command[i], t_prev[i], speeds)
+            self._sense_step(stepped & ~terminated, omega0, t_prev)
         truncated = stepped & ~terminated & (fleet.k >= self._n_steps)
         info: dict[str, Any] = {}
         time = np.where(stepped, res["t_next"], 0.0)
@@ -355,6 +370,7 @@ class _TaskVectorEnv(_FleetVectorEnv):
         self._n_steps = sim._n_steps
         self._init_spaces(self._proto.observation_space, self._proto.action_space)
         self._seed_generators(None)
+        self._init_sensors(sim)
         self._faults: list[dict] = [{} for _ in range(self.num_envs)]
         for i in range(self.num_envs):
             self._start(i)
@@ -364,14 +380,21 @@ class _TaskVectorEnv(_FleetVectorEnv):
         # The single task env hands its start state to the physics env's reset, which checks
         # it (and renormalises a quaternion): the same here.
         x0 = check_initial_state(x0, "initial_state", self._quaternion)
+        # The physics env's reset draws from its generator seeded with sim_seed: turbulence
+        # first, then the sensors' noise.
+        sim_rng = None if sim_seed is None else seeding.np_random(sim_seed)[0]
         turbulence = None
-        if sim_seed is not None:
-            turbulence = turbulence_episode_seed(seeding.np_random(sim_seed)[0])
+        if self._fleet.turbulence is not None:
+            turbulence = turbulence_episode_seed(sim_rng)
         self._fleet.reset(i, x0, profile, turbulence)
+        if self._observers is not None:
+            self._sense_reset(i, turbulence_episode_seed(sim_rng))
         return {"time": 0.0, **extra}
 
     def _observe(self) -> np.ndarray:
         p = self._proto
+        if self._observers is not None:
+            return p.sensor_observation(self._obs)
         return task_observation(p.euler_states(self._fleet.x), p._target, p.observation_space.high)
 
     def reset(
@@ -398,8 +421,13 @@ class _TaskVectorEnv(_FleetVectorEnv):
         resetting = self._autoreset.copy()
         stepped = ~resetting
         virtual = p.action_to_virtual(a)
+        if self._observers is not None:
+            omega0 = fleet.rotor_speed.copy()
+            t_prev = fleet.t0 + fleet.k * fleet.dt
         res = fleet.step(np.ascontiguousarray(virtual), stepped)
         physics_end = stepped & (res["status"] != _kernels.STATUS_OK)
+        if self._observers is not None:
+            self._sense_step(stepped & ~physics_end, omega0, t_prev)
         states = p.euler_states(fleet.x)
         outside = stepped & ~physics_end & p.outside_safe_set(states)
         terminated = physics_end | outside
