@@ -122,18 +122,7 @@ def fly(scenario: Scenario, *, progress: Callable[[int], Any] | None = None) -> 
     ValueError
         If the env refuses the scenario (for example an initial state at gimbal lock).
     """
-    env = NonlinearQuadrotorEnv(
-        scenario.initial_state,
-        scenario.n_steps,
-        dt=scenario.dt,
-        integrator=scenario.integrator,
-        action_space=scenario.action_space,
-        damage_profile=scenario.damage_profile,
-        omega_min=scenario.omega_min,
-        omega_max=scenario.omega_max,
-        params=scenario.params,
-        **scenario.vehicle,
-    )
+    env = NonlinearQuadrotorEnv(scenario.initial_state, scenario.n_steps, **scenario.env_kwargs())
     # The env draws everything random from the reset's seed: the turbulence table's, so that
     # the file decides its series (0 where there is none).
     aero = scenario.vehicle.get("aero")

@@ -62,6 +62,7 @@ __all__ = [
     "check_initial_state",
     "check_seed",
     "read_sensors",
+    "rest_rotor_inputs",
     "turbulence_episode_seed",
 ]
 
@@ -694,12 +695,9 @@ class NonlinearQuadrotorEnv(gym.Env):
 
     def _sense_at_rest(self, x0: np.ndarray) -> np.ndarray:
         """Return the first observation: the sensors at ``x0``, the rotors at hover speed."""
-        if self._motor is not None:
-            speeds = self._rotor_states[0]
-            return self._sense(x0, speeds, speeds, -self._dt, self._path.rows, 0)
-        hover = np.array([self._params.hover_thrust, 0.0, 0.0, 0.0])
-        command = np.maximum(self._unmix @ hover, 0.0)
-        return self._sense(x0, self._no_rotor_state, command, -self._dt, self._path.rows, 0)
+        speeds = None if self._motor is None else self._rotor_states[0]
+        omega0, command = rest_rotor_inputs(speeds, self._no_rotor_state, self._unmix, self._params)
+        return self._sense(x0, omega0, command, -self._dt, self._path.rows, 0)
 
     def _frozen_step(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """After the episode ended: the last state again, nothing advances."""
@@ -1008,3 +1006,17 @@ def check_seed(seed: Any, name: str = "seed") -> int | None:
     if seed < 0:
         raise ValueError(f"{name} must be None or an int >= 0, got {int(seed)!r}")
     return int(seed)
+
+
+def rest_rotor_inputs(
+    speeds: np.ndarray | None, no_rotor_state: np.ndarray, unmix: np.ndarray, params: Any
+) -> tuple[np.ndarray, np.ndarray]:
+    """Return the rotor inputs of a vehicle at rest at an episode's start (its first sensor read).
+
+    With a motor lag (``speeds``, rad/s) the rotors hold their start speeds; instant rotors take
+    the hover command's speeds squared. Returns ``(omega0, command)`` as the kernels read them.
+    """
+    if speeds is not None:
+        return speeds, speeds
+    hover = np.array([params.hover_thrust, 0.0, 0.0, 0.0])
+    return no_rotor_state, np.maximum(unmix @ hover, 0.0)

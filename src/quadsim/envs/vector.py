@@ -34,7 +34,9 @@ from quadsim.envs.quadrotor import (
     NonlinearQuadrotorEnv,
     TerminationReason,
     check_initial_state,
+    check_seed,
     read_sensors,
+    rest_rotor_inputs,
     turbulence_episode_seed,
 )
 from quadsim.envs.tasks import (
@@ -97,14 +99,12 @@ class _FleetVectorEnv(gym.vector.VectorEnv):
         """Return one seed per sub-env (``None``: keep the generators), or raise."""
         if seed is None:
             return None
-        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
-            return [int(seed) + i for i in range(self.num_envs)]
         if not isinstance(seed, list | tuple):
-            raise TypeError(f"seed must be an int, a list of ints or None, got {seed!r}")
-        seeds = list(seed)
-        if len(seeds) != self.num_envs:
-            raise ValueError(f"seed must be an int or {self.num_envs} seeds, got {len(seeds)}")
-        return seeds
+            first = check_seed(seed)
+            return [first + i for i in range(self.num_envs)]
+        if len(seed) != self.num_envs:
+            raise ValueError(f"seed must be an int or {self.num_envs} seeds, got {len(seed)}")
+        return [check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
 
     def _seed_generators(self, seeds: list | None, mask: np.ndarray | None = None) -> None:
         """Seed the generators of the sub-envs in ``mask`` (all by default).
@@ -142,13 +142,10 @@ class _FleetVectorEnv(gym.vector.VectorEnv):
         """Start sub-env ``i``'s sensors from ``seed``; read them at its start state."""
         self._observers[i].reset(seed)
         fleet = self._fleet
-        if fleet.motor is not None:
-            omega0 = command = fleet.rotor_speed[i]
-            speeds = omega0
-        else:
-            omega0, speeds = fleet.rotor_speed[i], None
-            hover = np.array([self._sim_proto.params.hover_thrust, 0.0, 0.0, 0.0])
-            command = np.maximum(fleet.unmix @ hover, 0.0)
+        speeds = None if fleet.motor is None else fleet.rotor_speed[i]
+        omega0, command = rest_rotor_inputs(
+            speeds, fleet.rotor_speed[i], fleet.unmix, self._sim_proto.params
+        )
         self._obs[i] = self._read(i, omega0, command, -fleet.dt, speeds)
 
     def _sense_step(self, ok: np.ndarray, omega0: np.ndarray, t_prev: np.ndarray) -> None:

@@ -210,6 +210,14 @@ class Scenario:
         """Number of steps."""
         return int(self.actions.shape[0])
 
+    def env_kwargs(self) -> dict[str, Any]:
+        """Return the :class:`~quadsim.NonlinearQuadrotorEnv` keywords of this scenario."""
+        return {
+            "dt": self.dt, "integrator": self.integrator, "action_space": self.action_space,
+            "damage_profile": self.damage_profile, "omega_min": self.omega_min,
+            "omega_max": self.omega_max, "params": self.params, **self.vehicle,
+        }  # fmt: skip
+
 
 # ---------------------------------------------------------------------- the schema
 def _msgspec() -> Any:
@@ -937,16 +945,7 @@ def build_scenario(
     vehicle, record = _build_vehicle(spec.vehicle, msgspec, source)
     if vehicle.get("attitude") == "quaternion":
         x0 = euler_state_to_quaternion_state(x0)
-    if vehicle:
-        # The env's own checks of how the options combine, before anything flies.
-        try:
-            NonlinearQuadrotorEnv(
-                x0, 1, dt=dt, integrator=integrator, action_space=mode, params=params,
-                omega_min=omega_min, omega_max=omega_max, damage_profile=profile, **vehicle,
-            )  # fmt: skip
-        except (TypeError, ValueError) as exc:
-            raise source.error(("vehicle",), str(exc)) from exc
-    return Scenario(
+    scenario = Scenario(
         name=name,
         params=params,
         omega_min=omega_min,
@@ -960,6 +959,13 @@ def build_scenario(
         vehicle=vehicle,
         vehicle_record=record,
     )
+    if vehicle:
+        # The env's own checks of how the options combine, before anything flies.
+        try:
+            NonlinearQuadrotorEnv(x0, 1, **scenario.env_kwargs())
+        except (TypeError, ValueError) as exc:
+            raise source.error(("vehicle",), str(exc)) from exc
+    return scenario
 
 
 def _steps(duration: float, dt: float, source: _Source, limits: ScenarioLimits) -> int:
