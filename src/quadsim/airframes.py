@@ -3,7 +3,8 @@
 :func:`load_airframe` reads one preset into an :class:`Airframe`: the vehicle's
 :class:`~quadsim.params.QuadrotorParameters` plus the rotor constants the preset has (thrust and
 torque coefficients, speed limit, motor time constant, rotor inertia, yaw damping), its source,
-and the fields whose figure was not read in a primary source (:attr:`Airframe.check`).
+and the fields whose figure was not read in a primary source or is in doubt
+(:attr:`Airframe.check`).
 :func:`available_airframes` lists the names. The table is the one place the figures live; see
 ``docs/airframes.md`` for the table with sources.
 
@@ -71,7 +72,8 @@ class Airframe:
     description, source, notes : str
         What the vehicle is, where the figures come from, and caveats.
     check : tuple of str
-        Fields whose figure was not read in a primary source: verify before relying on them.
+        Fields whose figure was not read in a primary source, or that a check in
+        ``docs/airframes.md`` puts in doubt: verify them before relying on them.
     k_T : float or None
         Rotor thrust coefficient, N/(rad/s)^2 (> 0): thrust ``k_T * omega**2``.
     k_M : float or None

@@ -124,15 +124,39 @@ def test_geometry_is_validated():
                  rotor_spin=(1.0, 1.0, -1.0, 0.5))  # fmt: skip
 
 
-def test_f450_inertia_is_the_component_estimate():
-    """68 g motor+prop at 0.225 m, 25 g ESC at 0.12 m, 45 g arm from 0.05 m, a 0.648 kg box."""
+def test_f450_figures_are_the_courses_and_agree_with_its_hover():
+    """Quan, Dai and Wang's course model (docs/airframes.md): its slides' hover, 557.14 rad/s at
+    throttle 0.6085 with g = 9.8, follows from the mass, c_T and the line 1148 sigma - 141.4."""
     frame = load_airframe("f450")
-    hub = 1.2 - 4 * (0.068 + 0.025 + 0.045)
+    p = frame.params
+    assert (p.m, p.Jx, p.Jy, p.Jz, p.arm_length) == (1.4, 0.0211, 0.0219, 0.0366, 0.225)
+    assert (frame.k_T, frame.k_M, frame.motor_tau, frame.rotor_inertia) == (
+        1.105e-5,
+        1.779e-7,
+        0.02,
+        1.287e-4,
+    )
+    slope, offset = 1148.0, -141.4
+    assert frame.omega_max == pytest.approx(slope + offset, rel=1e-15)
+    hover_speed = math.sqrt(p.m * 9.8 / (4 * frame.k_T))
+    assert hover_speed == pytest.approx(557.14, abs=0.005)
+    assert (hover_speed - offset) / slope == pytest.approx(0.6085, abs=5e-5)
+
+
+def test_f450_inertia_against_the_component_estimate():
+    """68 g motor+prop at 0.225 m, 25 g ESC at 0.12 m, 45 g arm from 0.05 m, the rest of 1.4 kg
+    a 140 x 140 x 60 mm box: the course's inertia is 1.89x, 1.96x and 1.68x it (the docs)."""
+    frame = load_airframe("f450")
+    hub = frame.params.m - 4 * (0.068 + 0.025 + 0.045)
     arm = 0.045 * (0.225**3 - 0.05**3) / (3 * (0.225 - 0.05))
     ixx = 2 * 0.068 * 0.225**2 + 2 * 0.025 * 0.12**2 + 2 * arm + hub * (0.14**2 + 0.06**2) / 12
     izz = 4 * 0.068 * 0.225**2 + 4 * 0.025 * 0.12**2 + 4 * arm + hub * 2 * 0.14**2 / 12
-    assert (frame.params.Jx, frame.params.Jy) == pytest.approx((ixx, ixx), rel=5e-3)
-    assert frame.params.Jz == pytest.approx(izz, rel=5e-3)
+    assert (ixx, izz) == pytest.approx((0.01118, 0.02184), abs=5e-6)
+    ratios = (frame.params.Jx / ixx, frame.params.Jy / ixx, frame.params.Jz / izz)
+    assert ratios == pytest.approx((1.89, 1.96, 1.68), abs=5e-3)
+    propeller = 0.013 * 0.254**2 / 12
+    assert propeller == pytest.approx(7.0e-5, rel=5e-3)
+    assert frame.rotor_inertia / propeller == pytest.approx(1.84, abs=5e-3)
 
 
 @pytest.mark.parametrize("name", available_airframes())
@@ -336,7 +360,7 @@ def test_mueller_thrust_coefficient_is_what_the_papers_operating_points_imply(
     ("name", "thrust_to_weight", "hover_speed", "hover_fraction"),
     # docs/airframes.md, "Plausibility": 4 k_T omega_max^2 / (m g), sqrt(m g / (4 k_T)) and the
     # hover speed over omega_max.
-    [("f450", 2.752, 542.5, 0.603), ("mueller_dandrea", 3.099, 437.4, 0.568)],
+    [("f450", 3.261, 557.4, 0.554), ("mueller_dandrea", 3.099, 437.4, 0.568)],
 )
 def test_plausibility_figures_of_the_docs(name, thrust_to_weight, hover_speed, hover_fraction):
     frame = load_airframe(name)
