@@ -59,6 +59,14 @@ class BenchmarkVehicle:
     rotor_inertia : float
         Inertia of one rotor about its axis, kg*m^2 (>= 0; needs ``motor_tau``): the
         gyroscopic and rotor-acceleration torques.
+
+    Raises
+    ------
+    ValueError
+        For an allocator without 4 rotors.
+    TypeError, ValueError
+        For any other bad field, as the :class:`~quadsim.Vehicle` of :meth:`description`
+        names it.
     """
 
     name: str
@@ -69,6 +77,16 @@ class BenchmarkVehicle:
     aero: AeroOptions
     ideal_wrench: bool = False
     rotor_inertia: float = 0.0
+
+    def __post_init__(self) -> None:
+        rotors = getattr(self.allocator, "n_rotors", None)
+        if rotors != 4:
+            raise ValueError(
+                f"allocator must be a quadrotor's (4 rotors: the runner and the benchmark's "
+                f"controllers fly quadrotors), got {type(self.allocator).__name__} with "
+                f"n_rotors={rotors!r}"
+            )
+        self.description(1e-3)  # every other field, checked as the runner's Vehicle
 
     def description(self, dt: float) -> Vehicle:
         """Return the physics flown, as the library's :class:`~quadsim.Vehicle` at step ``dt``."""
