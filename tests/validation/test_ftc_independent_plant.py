@@ -31,23 +31,28 @@ DT, SUBSTEPS, LOSS_AT, DURATION, ALTITUDE = 0.002, 4, 0.5, 4.0, 10.0
 
 
 def _derivative(s, omega_cmd, mu, momentum):
-    """``s``: position, earth velocity, R (row-major), body rates, rotor speeds (22)."""
-    rot, rates, speeds = s[6:15].reshape(3, 3), s[15:18], s[18:22]
+    """``s`` (N, 22): position, earth velocity, R (row-major), body rates, rotor speeds."""
+    rot, rates, speeds = s[:, 6:15].reshape(-1, 3, 3), s[:, 15:18], s[:, 18:22]
     speeds_dot = (omega_cmd - speeds) / TAU
     thrusts = mu * K_T * speeds**2
-    torque = np.array(
+    torque = np.stack(
         [
-            -(ROTOR_XY[:, 1] * thrusts).sum(),
-            (ROTOR_XY[:, 0] * thrusts).sum(),
-            (SPIN * KAPPA * thrusts).sum() - GAMMA * rates[2],
-        ]
+            -thrusts @ ROTOR_XY[:, 1],
+            thrusts @ ROTOR_XY[:, 0],
+            KAPPA * thrusts @ SPIN - GAMMA * rates[:, 2],
+        ],
+        axis=1,
     )
-    h = np.array([0.0, 0.0, -(momentum * SPIN * speeds).sum()])
-    h_dot = np.array([0.0, 0.0, -(momentum * SPIN * speeds_dot).sum()])
-    rates_dot = INERTIA_INV @ (torque - np.cross(rates, INERTIA @ rates + h) - h_dot)
-    accel = np.array([0.0, 0.0, G]) + rot @ np.array([0.0, 0.0, -thrusts.sum()]) / MASS
-    skew = np.array([[0, -rates[2], rates[1]], [rates[2], 0, -rates[0]], [-rates[1], rates[0], 0]])
-    return np.concatenate([s[3:6], accel, (rot @ skew).ravel(), rates_dot, speeds_dot])
+    zeros = np.zeros(len(s))
+    h = np.stack([zeros, zeros, -(momentum * speeds) @ SPIN], axis=1)
+    h_dot = np.stack([zeros, zeros, -(momentum * speeds_dot) @ SPIN], axis=1)
+    rates_dot = (torque - np.cross(rates, rates @ INERTIA + h) - h_dot) @ INERTIA_INV
+    accel = rot[:, :, 2] * -thrusts.sum(axis=1)[:, None] / MASS
+    accel[:, 2] += G
+    p, q, r = rates.T
+    skew = np.stack([zeros, -r, q, r, zeros, -p, -q, p, zeros], axis=1).reshape(-1, 3, 3)
+    rot_dot = (rot @ skew).reshape(-1, 9)
+    return np.concatenate([s[:, 3:6], accel, rot_dot, rates_dot, speeds_dot], axis=1)
 
 
 def _rk4(s, h, *args):
@@ -56,67 +61,82 @@ def _rk4(s, h, *args):
     k3 = _derivative(s + h / 2 * k2, *args)
     k4 = _derivative(s + h * k3, *args)
     out = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    u, _, vt = np.linalg.svd(out[6:15].reshape(3, 3))
-    out[6:15] = (u @ vt).ravel()
+    u, _, vt = np.linalg.svd(out[:, 6:15].reshape(-1, 3, 3))
+    out[:, 6:15] = (u @ vt).reshape(-1, 9)
     return out
 
 
-def _library_state(s):
-    """The controller's 12-state: NED position, body velocity, ZYX Euler angles, body rates."""
-    rot = s[6:15].reshape(3, 3)
-    phi = math.atan2(rot[2, 1], rot[2, 2])
-    theta = -math.asin(min(1.0, max(-1.0, rot[2, 0])))
-    psi = math.atan2(rot[1, 0], rot[0, 0])
-    return np.concatenate([s[0:3], rot.T @ s[3:6], [phi, theta, psi], s[15:18]])
+def _library_states(s):
+    """The controller's states (N, 12): NED position, body velocity, ZYX Euler, body rates."""
+    rot = s[:, 6:15].reshape(-1, 3, 3)
+    phi = np.arctan2(rot[:, 2, 1], rot[:, 2, 2])
+    theta = -np.arcsin(np.clip(rot[:, 2, 0], -1.0, 1.0))
+    psi = np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
+    body_velocity = np.einsum("nji,nj->ni", rot, s[:, 3:6])
+    return np.concatenate(
+        [s[:, 0:3], body_velocity, np.stack([phi, theta, psi], 1), s[:, 15:18]], 1
+    )
 
 
-def _fly(rotor, delay, propeller_gone):
-    """States (steps + 1, 12) of the ftc controller flying the plant; ``propeller_gone``: the
-    lost rotor's momentum vanishes at the loss (else it spins on as commanded, as in quadsim)."""
+def _fly(rotors, delays, propeller_gone):
+    """States (steps + 1, N, 12) of the ftc controller flying N vehicles of the plant, vehicle
+    ``i`` losing ``rotors[i]`` at ``LOSS_AT``, declared ``delays[i]`` later; where
+    ``propeller_gone[i]`` the lost rotor's momentum vanishes at the loss (else it spins on as
+    commanded, as in quadsim)."""
+    rotors, delays = np.asarray(rotors), np.asarray(delays, dtype=float)
+    gone = np.asarray(propeller_gone, dtype=bool)
+    n = len(rotors)
     vehicle = mueller_vehicle()
     spec = make_controller("ftc", vehicle)
-    ctrl = spec.init((1,))
+    ctrl = spec.init((n,))
     hover = math.sqrt(MASS * G / (4 * K_T))
-    s = np.concatenate([[0, 0, -ALTITUDE], np.zeros(3), np.eye(3).ravel(), np.zeros(3)])
-    s = np.concatenate([s, np.full(4, hover)])
-    steps = round(DURATION / DT)
-    states = [_library_state(s)]
-    declared = False
-    for k in range(steps):
+    s = np.zeros((n, 22))
+    s[:, 2] = -ALTITUDE
+    s[:, 6:15] = np.eye(3).ravel()
+    s[:, 18:22] = hover
+    lost = np.zeros((n, 4), dtype=bool)
+    lost[np.arange(n), rotors] = True
+    declared = np.zeros(n, dtype=bool)
+    states = [_library_states(s)]
+    for k in range(round(DURATION / DT)):
         t = k * DT
-        if not declared and t >= LOSS_AT + delay - 1e-12:
-            ctrl = spec.on_rotor_loss(ctrl, np.array([True]), np.array([rotor]))
-            declared = True
-        ref = hover_reference(np.array([t]), (0.0, 0.0, -ALTITUDE))
-        command, ctrl = spec.control(states[-1][None], ref, ctrl, spec.gains, vehicle.params)
-        omega_cmd = np.sqrt(np.clip(command[0], 0.0, OMEGA_MAX**2))
+        newly = ~declared & (t >= LOSS_AT + delays - 1e-12)
+        if newly.any():
+            ctrl = spec.on_rotor_loss(ctrl, newly, rotors)
+            declared |= newly
+        ref = hover_reference(np.full(n, t), (0.0, 0.0, -ALTITUDE))
+        command, ctrl = spec.control(states[-1], ref, ctrl, spec.gains, vehicle.params)
+        omega_cmd = np.sqrt(np.clip(command, 0.0, OMEGA_MAX**2))
         h = DT / SUBSTEPS
         for j in range(SUBSTEPS):
-            lost = t + j * h >= LOSS_AT - 1e-12
-            mu = np.ones(4)
-            momentum = np.full(4, J_R)
-            if lost:
-                mu[rotor] = 0.0
-                momentum[rotor] = 0.0 if propeller_gone else J_R
+            after = t + j * h >= LOSS_AT - 1e-12
+            mu = np.where(lost & after, 0.0, 1.0)
+            momentum = np.where(lost & after & gone[:, None], 0.0, J_R)
             s = _rk4(s, h, omega_cmd, mu, momentum)
-        states.append(_library_state(s))
+        states.append(_library_states(s))
     return np.array(states)
 
 
+@pytest.fixture(scope="module")
+def flights():
+    """M1 with quadsim's lost-rotor model, declared after 50 ms; M3 with the propeller gone,
+    declared after 0, 50 and 130 ms: one batch."""
+    return _fly([0, 2, 2, 2], [0.05, 0.0, 0.05, 0.13], [False, True, True, True])
+
+
 @pytest.mark.slow
-def test_the_runner_and_an_independent_plant_agree_after_a_rotor_loss():
+def test_the_runner_and_an_independent_plant_agree_after_a_rotor_loss(flights):
     """Rotor M1 lost, declared 50 ms later: the benchmark's runner and this plant fly the same
-    flight (altitude to 1 mm, rates to 0.02 rad/s), within the 3 m of the benchmark."""
-    rotor, delay = 0, 0.05
+    flight (position to 1 mm, rates to 0.02 rad/s), within the 3 m of the benchmark."""
     x0 = np.zeros((1, 12))
     x0[0, 2] = -ALTITUDE
     vehicle = mueller_vehicle()
     runner = simulate(
         vehicle, make_controller("ftc", vehicle), lambda t: hover_reference(t, (0, 0, -ALTITUDE)),
-        x0, DURATION, DT, profiles=[DamageProfile([RotorLossEvent(LOSS_AT, rotor)])],
-        detection_delay=delay,
+        x0, DURATION, DT, profiles=[DamageProfile([RotorLossEvent(LOSS_AT, 0)])],
+        detection_delay=0.05,
     ).states[:, 0]  # fmt: skip
-    plant = _fly(rotor, delay, propeller_gone=False)
+    plant = flights[:, 0]
     np.testing.assert_allclose(plant[:, 0:3], runner[:, 0:3], atol=1e-3)
     np.testing.assert_allclose(plant[:, 9:12], runner[:, 9:12], atol=0.02)
     altitude_error = np.abs(plant[:, 2] + ALTITUDE).max()
@@ -126,13 +146,11 @@ def test_the_runner_and_an_independent_plant_agree_after_a_rotor_loss():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("delay", "expected"), [(0.0, 0.601), (0.05, 0.410), (0.13, 0.942)])
-def test_ftc_recovers_when_the_lost_propeller_takes_its_momentum_with_it(delay, expected):
+def test_ftc_recovers_when_the_lost_propeller_takes_its_momentum_with_it(flights):
     """A propeller that comes off takes its angular momentum at once; quadsim keeps a lost
     rotor's until the controller stops it. The controller still holds 3 m: 0.60, 0.41 and 0.94 m
     declared after 0, 50 and 130 ms (docs/ftc-benchmark.md), against quadsim's 0.28, 0.17 and
     0.15 m."""
-    plant = _fly(2, delay, propeller_gone=True)
-    altitude_error = np.abs(plant[:, 2] + ALTITUDE).max()
-    assert altitude_error == pytest.approx(expected, abs=5e-3)
-    assert abs(plant[-1, 11]) == pytest.approx(18.8, rel=0.05)
+    altitude_error = np.abs(flights[:, 1:, 2] + ALTITUDE).max(axis=0)
+    np.testing.assert_allclose(altitude_error, [0.601, 0.410, 0.942], atol=5e-3)
+    np.testing.assert_allclose(np.abs(flights[-1, 1:, 11]), 18.8, rtol=0.05)
