@@ -933,7 +933,7 @@ def build_parser() -> argparse.ArgumentParser:
         "controller, print a markdown table, write a position-error figure per scenario and, "
         "with --record, put the table into a markdown file. See docs/ftc-benchmark.md.",
     )
-    bench.add_argument("--quick", action="store_true", help="4 scenarios at 1/4 duration")
+    bench.add_argument("--quick", action="store_true", help="the quick scenarios at 1/4 duration")
     bench.add_argument(
         "--controllers", help="comma-separated, e.g. cascade,indi,ftc,nmpc (default all but nmpc)"
     )

@@ -67,7 +67,7 @@ def test_healthy_statistic_is_chi_square_with_one_degree_of_freedom(yaw):
         detector.update(gyro, accel, speeds)
         if k >= 10 and k % 10 == 0:  # windows that share no reading
             stats.append(detector.statistics.copy())
-    stats = np.concatenate(stats)  # (windows * vehicles, rotors), 15 000 per rotor
+    stats = np.concatenate(stats)  # (windows * vehicles, rotors), 14 950 per rotor
     assert not detector.declared.any()
     np.testing.assert_allclose(stats.mean(axis=0), 1.0, atol=0.06)
     np.testing.assert_allclose(np.mean(stats > 3.841459, axis=0), 0.05, atol=0.008)
@@ -213,6 +213,10 @@ def test_evaluation_prints_its_figures(capsys):
     figures = evaluate_detector(2, 2.0, vehicles=2, seed=4)
     assert figures["detected"] == 1.0 and figures["isolated"] == 1.0
     assert 0.0 < figures["detection_ms_max"] < 40.0
+    # One complete loss and one partial fault: the largest of the two is the overall largest.
+    split = (figures["detection_ms_max_complete"], figures["detection_ms_max_partial"])
+    assert all(0.0 < value < 40.0 for value in split)
+    assert max(split) == figures["detection_ms_max"]
     assert figures["mu_error_max"] < 0.05
     assert figures["false_alarms"] == 0.0
     assert figures["healthy_hours"] == pytest.approx(2.0 / 3600.0)

@@ -85,7 +85,7 @@ def test_published_figures_of_mueller_dandrea(vehicle):
 
     With their propeller inertia (1.5e-5 kg m^2) and thrust coefficient (6.41e-6 N/(rad/s)^2,
     which sets the propeller speeds and so their angular momentum) every figure agrees within
-    2 %; without the propellers' momentum the in-plane part of n is 0.21, 23 % short.
+    2 %; without the propellers' momentum the in-plane part of n is 0.21, 22 % short.
     """
     params, _ = vehicle
     alloc = paper_frame()

@@ -27,8 +27,9 @@ equilibrium thrust. :func:`ftc_control` then flies
 1. position PD: ``a_sp = k_p (p_ref - p) + k_d (v_ref - v) + a_ref``, the desired up direction
    ``n_d = (a_sp - g e3) / |.|`` (NED; tilt limited), ``d = R^T n_d`` in the body frame;
 2. the LQR: ``tau_xy = tau_xy,eq - K (s - s_eq)``;
-3. thrust ``T = m |a_sp - g e3| / (-d_z)`` and the three healthy rotors from ``[T, tau_x,
-   tau_y]`` (a 3 x 3 inverse), the thrust lowered where a rotor would pass its limit (attitude
+3. thrust ``T = m max((a_sp - g e3) . n_d, 0) / (-d_z)`` (none where the demand is to fall
+   faster than gravity) and the three healthy rotors from ``[T, tau_x, tau_y]`` (a 3 x 3
+   inverse), the thrust lowered where a rotor would pass its limit (attitude
    before altitude); the lost rotor is commanded 0.
 
 Before a loss is declared (:func:`declare_rotor_loss`) it flies the PX4-style cascade.

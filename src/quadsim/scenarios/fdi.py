@@ -59,6 +59,10 @@ def _start(n: int) -> np.ndarray:
     return x0
 
 
+def _largest(values: np.ndarray) -> float:
+    return float(values.max()) if values.size else float("nan")
+
+
 def evaluate_detector(
     runs: int = 64,
     healthy_seconds: float = 3600.0,
@@ -87,9 +91,11 @@ def evaluate_detector(
     dict
         ``detected`` (fraction of fault runs declared), ``isolated`` (fraction declared on the
         right rotor), ``detection_ms_mean`` / ``detection_ms_max`` (declaration after the
-        fault), ``mu_error_max`` (largest ``|mu_hat - mu|``), ``healthy_hours`` flown and
-        ``false_alarms`` and ``false_alarms_per_hour`` there, ``healthy_peak_statistic`` (the
-        largest ``Lambda_i`` there before any declaration), ``threshold``, ``yaw_channel``
+        fault), ``detection_ms_max_complete`` / ``detection_ms_max_partial`` (the largest for
+        the complete losses and for the partial faults), ``mu_error_max`` (largest
+        ``|mu_hat - mu|``), ``healthy_hours`` flown and ``false_alarms`` and
+        ``false_alarms_per_hour`` there, ``healthy_peak_statistic`` (the largest ``Lambda_i``
+        there before any declaration), ``threshold``, ``yaw_channel``
         (1.0 with the yaw residual, 0.0 without).
 
     Raises
@@ -108,7 +114,7 @@ def evaluate_detector(
     times = rng.uniform(0.5, 1.5, size=runs)
     mus = np.concatenate([np.zeros(half), rng.uniform(0.2, 0.7, size=half)])
     hover = partial(hover_reference, position_ned=(0.0, 0.0, -_ALTITUDE))
-    found, right, delays, errors = [], [], [], []
+    found, right, delays, errors, complete = [], [], [], [], []
     for part, name in ((slice(0, half), "ftc"), (slice(half, runs), "cascade")):
         ids, at, mu = rotors[part], times[part], mus[part]
         profiles = [
@@ -126,6 +132,7 @@ def evaluate_detector(
         found.extend(hit)
         right.extend(hit & (res.declared_rotor == ids))
         delays.extend((res.detection_time - at)[hit])
+        complete.extend((mu == 0.0)[hit])
         errors.extend(np.abs(detector.effectiveness - mu)[hit & (res.declared_rotor == ids)])
     steps = round(healthy_seconds / vehicles / _DT)
     windy = _windy(vehicle, seed)
@@ -137,12 +144,15 @@ def evaluate_detector(
     hours = vehicles * steps * _DT / 3600.0
     alarms = int(np.count_nonzero(~np.isnan(res.detection_time)))
     delays_ms = 1e3 * np.asarray(delays)
+    complete = np.asarray(complete, dtype=bool)
     return {
         "runs": float(runs),
         "detected": float(np.mean(found)),
         "isolated": float(np.mean(right)),
         "detection_ms_mean": float(delays_ms.mean()) if delays_ms.size else float("nan"),
         "detection_ms_max": float(delays_ms.max()) if delays_ms.size else float("nan"),
+        "detection_ms_max_complete": _largest(delays_ms[complete]),
+        "detection_ms_max_partial": _largest(delays_ms[~complete]),
         "mu_error_max": float(np.max(errors)) if errors else float("nan"),
         "healthy_hours": hours,
         "false_alarms": float(alarms),
