@@ -114,7 +114,7 @@ def evaluate_detector(
     times = rng.uniform(0.5, 1.5, size=runs)
     mus = np.concatenate([np.zeros(half), rng.uniform(0.2, 0.7, size=half)])
     hover = partial(hover_reference, position_ned=(0.0, 0.0, -_ALTITUDE))
-    found, right, delays, errors, complete = [], [], [], [], []
+    found, right, delays, errors = [], [], [], []
     for part, name in ((slice(0, half), "ftc"), (slice(half, runs), "cascade")):
         ids, at, mu = rotors[part], times[part], mus[part]
         profiles = [
@@ -132,7 +132,6 @@ def evaluate_detector(
         found.extend(hit)
         right.extend(hit & (res.declared_rotor == ids))
         delays.extend((res.detection_time - at)[hit])
-        complete.extend((mu == 0.0)[hit])
         errors.extend(np.abs(detector.effectiveness - mu)[hit & (res.declared_rotor == ids)])
     steps = round(healthy_seconds / vehicles / _DT)
     windy = _windy(vehicle, seed)
@@ -144,16 +143,16 @@ def evaluate_detector(
     hours = vehicles * steps * _DT / 3600.0
     alarms = int(np.count_nonzero(~np.isnan(res.detection_time)))
     delays_ms = 1e3 * np.asarray(delays)
-    complete = np.asarray(complete, dtype=bool)
+    complete = (mus == 0.0)[np.asarray(found)]  # the declared runs' kinds, in run order
     return {
         "runs": float(runs),
         "detected": float(np.mean(found)),
         "isolated": float(np.mean(right)),
         "detection_ms_mean": float(delays_ms.mean()) if delays_ms.size else float("nan"),
-        "detection_ms_max": float(delays_ms.max()) if delays_ms.size else float("nan"),
+        "detection_ms_max": _largest(delays_ms),
         "detection_ms_max_complete": _largest(delays_ms[complete]),
         "detection_ms_max_partial": _largest(delays_ms[~complete]),
-        "mu_error_max": float(np.max(errors)) if errors else float("nan"),
+        "mu_error_max": _largest(np.asarray(errors)),
         "healthy_hours": hours,
         "false_alarms": float(alarms),
         "false_alarms_per_hour": alarms / hours,
